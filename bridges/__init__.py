@@ -1,0 +1,1 @@
+"""Robot-side bridges: processes that own a robot and speak crawld.protocol over zenoh."""

@@ -1,0 +1,170 @@
+"""`crawld` command line: the contract of DESIGN.md. Each command lives in its own module and is
+imported only when used, so `crawld ctl` stays quick and never loads PyBullet."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+
+from crawld import config as cfgmod
+
+# command → "module:function"; the function takes (args, cfg) and returns an exit code.
+TARGETS = {
+    "sim": "crawld.simrun:main",
+    "run": "crawld.daemon:main",
+    "bridge.sim": "bridges.sim:main",
+    "bridge.naoqi": "bridges.naoqi:main",
+    "ctl": "crawld.ctl:main",
+    "cpg": "crawld.cpgtool:main",
+    "report": "crawld.report:main",
+    "sweep": "crawld.sweep:main",
+    "bench.cpg": "crawld.benches.cpg:main",
+    "bench.loop": "crawld.benches.loop:main",
+    "bench.latency": "crawld.benches.latency:main",
+    "bench.sim": "crawld.benches.sim:main",
+    "bench.soak": "crawld.benches.soak:main",
+}
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", metavar="F", help="TOML config file")
+    p.add_argument("--set", metavar="K=V", action="append", default=[],
+                   help="override section.key=value (repeatable)")
+
+
+def _endpoints(p: argparse.ArgumentParser, robot: bool = True) -> None:
+    if robot:
+        p.add_argument("--robot", metavar="R", help="robot name (keys crawl/R/...)")
+    p.add_argument("--listen", metavar="EP", action="append", help="zenoh listen endpoint")
+    p.add_argument("--connect", metavar="EP", action="append", help="zenoh connect endpoint")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="crawld", description=__doc__)
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("sim", help="PyBullet NAO + daemon in one command (the main job)")
+    _common(p)
+    p.add_argument("--seconds", type=float, default=20.0)
+    p.add_argument("--speed", type=float)
+    p.add_argument("--turn", type=float)
+    p.add_argument("--gait")
+    p.add_argument("--seed", type=int)
+    p.add_argument("--realtime", action="store_true", help="wall-clock paced (default lockstep)")
+    p.add_argument("--rerun", metavar="SPEC", help="off|spawn|serve|connect=URL|save=FILE.rrd")
+    p.add_argument("--json", action="store_true", help="last stdout line is the JSON summary")
+
+    p = sub.add_parser("run", help="the control daemon")
+    _common(p)
+    _endpoints(p)
+    p.add_argument("--bridge", choices=["sim", "naoqi"], default="sim")
+    p.add_argument("--lockstep", action="store_true", help="tick on each sensor sample (sim)")
+    p.add_argument("--rerun", metavar="SPEC")
+
+    p = sub.add_parser("bridge", help="robot-side bridge process")
+    bsub = p.add_subparsers(dest="bridge_kind", required=True)
+    b = bsub.add_parser("sim", help="PyBullet NAO")
+    _common(b)
+    _endpoints(b)
+    mode = b.add_mutually_exclusive_group()
+    mode.add_argument("--realtime", action="store_true", help="wall-clock paced (default)")
+    mode.add_argument("--lockstep", action="store_true", help="one period per command")
+    b.add_argument("--gui", action="store_true", help="PyBullet GUI (needs a display)")
+    b.add_argument("--seed", type=int)
+    b = bsub.add_parser("naoqi", help="real NAO through libqi")
+    _common(b)
+    _endpoints(b)
+    b.add_argument("--url", help="NAOqi endpoint, e.g. tcp://nao.local:9559")
+    b.add_argument("--backend", choices=["auto", "almotion", "dcm"])
+
+    p = sub.add_parser("ctl", help="command a running daemon")
+    p.add_argument("--robot", metavar="R", default="nao")
+    p.add_argument("--connect", metavar="EP", action="append")
+    p.add_argument("--timeout", type=float, default=2.0, help="seconds to wait for the daemon")
+    p.add_argument("verb", choices=["speed", "turn", "gait", "start", "stop", "rest", "status", "mode"])
+    p.add_argument("value", nargs="?")
+    p.add_argument("--json", action="store_true")
+
+    p = sub.add_parser("cpg", help="the CPG alone, open loop")
+    _common(p)
+    p.add_argument("--seconds", type=float, default=20.0)
+    p.add_argument("--gait")
+    p.add_argument("--out", metavar="FILE.csv")
+    p.add_argument("--json", action="store_true")
+
+    p = sub.add_parser("config", help="show or check configuration")
+    csub = p.add_subparsers(dest="config_cmd", required=True)
+    c = csub.add_parser("show")
+    _common(c)
+    c.add_argument("--json", action="store_true")
+    c = csub.add_parser("check")
+    c.add_argument("file")
+    c.add_argument("--set", metavar="K=V", action="append", default=[])
+
+    p = sub.add_parser("report", help="paper-style figures from a recording")
+    p.add_argument("rrd")
+    p.add_argument("--out", default="report")
+
+    p = sub.add_parser("sweep", help="speed × turn grid in lockstep sim")
+    _common(p)
+    p.add_argument("--speeds", default="0.5,1.0,1.5,2.0")
+    p.add_argument("--turns", default="-1,0,1")
+    p.add_argument("--seconds", type=float, default=30.0)
+    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--out", default="sweep")
+
+    p = sub.add_parser("bench", help="benchmarks (figures for docs/benchmarks.md)")
+    bsub = p.add_subparsers(dest="bench_kind", required=True)
+    for kind in ("cpg", "loop", "latency", "sim", "soak"):
+        b = bsub.add_parser(kind)
+        _common(b)
+        b.add_argument("--seconds", type=float)
+        b.add_argument("--minutes", type=float)
+        b.add_argument("--json", action="store_true")
+    return ap
+
+
+def _target(args) -> str:
+    if args.command == "bridge":
+        return f"bridge.{args.bridge_kind}"
+    if args.command == "bench":
+        return f"bench.{args.bench_kind}"
+    return args.command
+
+
+def _config_cmd(args) -> int:
+    if args.config_cmd == "check":
+        try:
+            cfgmod.load(args.file, args.set)
+        except cfgmod.ConfigError as e:
+            for line in e.problems:
+                print(f"{args.file}: {line}", file=sys.stderr)
+            return 1
+        print(f"{args.file}: ok")
+        return 0
+    cfg = cfgmod.load(args.config, args.set)
+    if args.json:
+        print(json.dumps(cfg.model_dump()))
+    else:
+        print(cfgmod.to_toml(cfg), end="")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "config":
+            return _config_cmd(args)
+        cfg = cfgmod.load(getattr(args, "config", None), getattr(args, "set", []))
+    except cfgmod.ConfigError as e:
+        for line in e.problems:
+            print(f"config error: {line}", file=sys.stderr)
+        return 1
+    module, func = TARGETS[_target(args)].split(":")
+    return int(getattr(importlib.import_module(module), func)(args, cfg) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

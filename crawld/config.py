@@ -1,0 +1,252 @@
+"""Typed configuration: pydantic v2 models, TOML files, ``--set section.key=value`` overrides.
+
+Defaults work with no file at all; ``config/default.toml`` restates them with the paper's
+equation for each. Validation errors name the TOML key, the bad value and the allowed range.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+PI = math.pi
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+class RobotConfig(_Section):
+    name: str = Field("nao", pattern=r"^[A-Za-z0-9_-]+$", description="key prefix crawl/{name}/")
+
+
+class CpgConfig(_Section):
+    """Modified Hopf cells (eq 1–3) in the 4-cell network (eq 4–6)."""
+
+    a: float = Field(2.0, gt=0, le=1000, description="eq 4: convergence rate of x")
+    b: float = Field(5.0, gt=0, le=1000, description="eq 5: convergence rate of y")
+    c: float = Field(100.0, gt=0, le=10000, description="eq 6: sigmoid steepness (f in eq 3)")
+    mu: float = Field(1.0, gt=0, le=100, description="eq 4–5: amplitude squared (u)")
+    omega_stance: float = Field(1.2 * PI, gt=0, le=200, description="eq 6: rad/s while y > 0")
+    omega_swing: float = Field(2.4 * PI, gt=0, le=200, description="eq 6: rad/s while y < 0")
+    k: float = Field(1.0, ge=0, le=50, description="eq 5: coupling weight |k_ij|")
+    dt: float = Field(0.001, gt=0, le=0.01, description="fixed integration step, s (RK4)")
+    gait: Literal["crawl", "trot", "pace", "bound", "walk"] = "crawl"
+
+
+class FeedbackConfig(_Section):
+    """Sensory feedback f1, f2 of eq 7."""
+
+    fast: bool = Field(True, description="eq 7 fast transition (−sign(x)F on ẋ)")
+    stop: bool = Field(True, description="eq 7 stop transition (ẏ cancelled)")
+    F: float = Field(50.0, ge=0, le=1000, description="eq 7: fast-transition gain")
+    measured: bool = Field(True, description="x for eq 7 from measured joint angles")
+
+
+class ExtendedConfig(_Section):
+    """The extended NAO map (Fig 4 right, eq 8): CPG cells → all joints."""
+
+    shoulder_amp: float = Field(0.15, ge=0, le=1.0, description="ShoulderPitch rad per unit x")
+    hip_amp: float = Field(0.25, ge=0, le=1.0, description="HipPitch rad per unit x")
+    gamma: float = Field(0.1, ge=0, le=10, description="eq 8: elbow Gaussian amplitude")
+    tau: float = Field(2.0, gt=0, le=100, description="eq 8: elbow Gaussian width")
+    elbow_gain: float = Field(9.0, ge=0, le=100, description="rad of ElbowRoll per unit eq 8")
+    shoulder_roll_amp: float = Field(0.0, ge=0, le=0.5, description="ShoulderRoll lift in swing")
+    hip_roll_amp: float = Field(0.2, ge=0, le=0.25, description="HipRoll amplitude (Al=Ar)")
+
+
+class TurnConfig(_Section):
+    """Turning (eq 9): turn ∈ [−1, 1] → hip-roll amplitudes Al, Ar and/or stride asymmetry."""
+
+    method: Literal["hiproll", "stride", "both"] = "both"
+    diff_max: float = Field(0.1, ge=0.02, le=0.2, description="eq 9: |Al − Ar| at |turn| = 1")
+    stride_gain: float = Field(0.4, ge=0, le=1, description="stride shortening at |turn| = 1")
+
+
+class CommandConfig(_Section):
+    """Allowed ranges and ramps of the zenoh commands."""
+
+    speed_min: float = Field(0.0, ge=0, le=10)
+    speed_max: float = Field(2.0, ge=0, le=10)
+    speed_rate: float = Field(0.5, gt=0, le=100, description="ramp of speed, 1/s")
+    turn_rate: float = Field(1.0, gt=0, le=100, description="ramp of turn, 1/s")
+    gait_blend_s: float = Field(2.0, gt=0, le=60, description="coupling blend time on gait change")
+
+    @model_validator(mode="after")
+    def _range(self):
+        if self.speed_min > self.speed_max:
+            raise ValueError("speed_min must be <= speed_max")
+        return self
+
+
+class LoopConfig(_Section):
+    rate_hz: float = Field(100.0, ge=10, le=1000)
+    spin_us: float = Field(300.0, ge=0, le=5000, description="busy-wait before each deadline")
+    rt_priority: int = Field(0, ge=0, le=99, description="SCHED_FIFO priority, 0 = don't ask")
+    cpu: int = Field(-1, ge=-1, le=1023, description="pin the loop to this CPU, -1 = no")
+    mlockall: bool = False
+    gc_freeze: bool = Field(True, description="freeze and disable the GC inside the loop")
+
+
+class DaemonConfig(_Section):
+    bridge_timeout_ms: float = Field(100.0, ge=5, le=10000)
+    posture_s: float = Field(2.0, gt=0, le=60, description="interpolate to the crawl posture")
+    rest_s: float = Field(2.0, gt=0, le=60, description="lower to the belly, then relax")
+    state_hz: float = Field(20.0, ge=1, le=200, description="rate of crawl/{robot}/state")
+    autostart: bool = Field(False, description="start crawling once the bridge is up")
+
+
+class SafetyConfig(_Section):
+    slew_scale: float = Field(1.0, gt=0, le=1.0, description="per-tick slew = scale·vmax·dt")
+    max_roll_deg: float = Field(40.0, gt=0, le=180)
+    min_pitch_deg: float = Field(-20.0, ge=-180, le=180)
+    max_pitch_deg: float = Field(75.0, ge=-180, le=180)
+
+
+class BridgeConfig(_Section):
+    watchdog_ms: float = Field(100.0, ge=5, le=60000)
+    relax_after_s: float = Field(2.0, ge=0, le=600)
+    relax_ramp_s: float = Field(1.0, gt=0, le=60)
+
+
+class SimConfig(_Section):
+    physics_hz: float = Field(500.0, ge=100, le=5000)
+    control_hz: float = Field(100.0, ge=10, le=1000)
+    friction: float = Field(1.0, ge=0, le=10)
+    kp: float = Field(0.3, gt=0, le=10, description="PyBullet position gain")
+    kd: float = Field(1.0, ge=0, le=10, description="PyBullet velocity gain")
+    settle_s: float = Field(1.0, ge=0, le=30)
+    seed: int = Field(0, ge=0)
+
+
+class NaoqiConfig(_Section):
+    url: str = "tcp://127.0.0.1:9559"
+    backend: Literal["auto", "almotion", "dcm"] = "auto"
+    user: str = ""
+    password: str = ""
+    rate_hz: float = Field(50.0, ge=1, le=200)
+    dcm_delay_ms: float = Field(20.0, ge=0, le=1000)
+    stiffness_ramp_s: float = Field(1.0, gt=0, le=30)
+    manage_autonomous_life: bool = False
+    disable_fall_manager: bool = False
+
+
+class ZenohConfig(_Section):
+    listen: list[str] = ["tcp/127.0.0.1:7447"]
+    connect: list[str] = []
+    bridge_listen: list[str] = ["tcp/127.0.0.1:7448"]
+    config_file: str = Field("", description="zenoh json5 file, merged under the above")
+
+
+class TelemetryConfig(_Section):
+    rerun: str = "off"
+    decimation: int = Field(1, ge=1, le=1000, description="log every n-th tick")
+    queue: int = Field(2048, ge=16, le=1_000_000)
+
+
+class Config(_Section):
+    robot: RobotConfig = RobotConfig()
+    cpg: CpgConfig = CpgConfig()
+    feedback: FeedbackConfig = FeedbackConfig()
+    extended: ExtendedConfig = ExtendedConfig()
+    turn: TurnConfig = TurnConfig()
+    commands: CommandConfig = CommandConfig()
+    loop: LoopConfig = LoopConfig()
+    daemon: DaemonConfig = DaemonConfig()
+    safety: SafetyConfig = SafetyConfig()
+    bridge: BridgeConfig = BridgeConfig()
+    sim: SimConfig = SimConfig()
+    naoqi: NaoqiConfig = NaoqiConfig()
+    zenoh: ZenohConfig = ZenohConfig()
+    telemetry: TelemetryConfig = TelemetryConfig()
+
+
+class ConfigError(ValueError):
+    """Every problem of a config, one line each: key, bad value, allowed range."""
+
+    def __init__(self, problems: list[str]):
+        self.problems = problems
+        super().__init__("\n".join(problems))
+
+
+def _ranges(model: type[BaseModel], path: tuple) -> str:
+    """'allowed: 0 < x <= 1000' for the field at path, from its declared constraints."""
+    for part in path[:-1]:
+        f = model.model_fields.get(part)
+        if f is None or not isinstance(f.annotation, type) or not issubclass(f.annotation, BaseModel):
+            return ""
+        model = f.annotation
+    field = model.model_fields.get(path[-1]) if path else None
+    if field is None:
+        return ""
+    bounds = []
+    for m in field.metadata:
+        for attr, sym in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<=")):
+            v = getattr(m, attr, None)
+            if v is not None:
+                bounds.append(f"{sym} {v}")
+    return f" (allowed: {' and '.join(bounds)})" if bounds else ""
+
+
+def _explain(err: ValidationError) -> list[str]:
+    out = []
+    for e in err.errors():
+        key = ".".join(str(p) for p in e["loc"])
+        val = e.get("input")
+        rng = _ranges(Config, tuple(e["loc"]))
+        shown = "" if isinstance(val, dict) else f" = {val!r}"
+        out.append(f"{key or '<root>'}{shown}: {e['msg']}{rng}")
+    return out
+
+
+def parse_value(text: str):
+    """A --set value read as TOML (numbers, booleans, arrays, quoted strings), else a string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_set(data: dict, assignment: str) -> None:
+    """Apply one ``section.key=value`` override into a nested dict (in place)."""
+    if "=" not in assignment:
+        raise ConfigError([f"--set {assignment!r}: expected section.key=value"])
+    key, _, text = assignment.partition("=")
+    parts = key.strip().split(".")
+    if len(parts) < 2 or not all(parts):
+        raise ConfigError([f"--set {key!r}: expected section.key=value"])
+    node = data
+    for p in parts[:-1]:
+        node = node.setdefault(p, {})
+        if not isinstance(node, dict):
+            raise ConfigError([f"--set {key!r}: {p} is not a section"])
+    node[parts[-1]] = parse_value(text.strip())
+
+
+def load(path: str | Path | None = None, sets: list[str] | tuple = ()) -> Config:
+    """Effective config: defaults ← TOML file ← --set overrides. Raises ConfigError."""
+    data: dict = {}
+    if path:
+        try:
+            data = tomllib.loads(Path(path).read_text())
+        except FileNotFoundError:
+            raise ConfigError([f"{path}: no such file"]) from None
+        except tomllib.TOMLDecodeError as e:
+            raise ConfigError([f"{path}: not valid TOML: {e}"]) from None
+    for s in sets:
+        apply_set(data, s)
+    try:
+        return Config.model_validate(data)
+    except ValidationError as e:
+        raise ConfigError(_explain(e)) from None
+
+
+def to_toml(cfg: Config) -> str:
+    """The effective config as TOML (what `crawld config show` prints)."""
+    import tomli_w
+
+    return tomli_w.dumps(cfg.model_dump())

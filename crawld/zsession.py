@@ -1,0 +1,52 @@
+"""Opening zenoh sessions the crawld way: peer mode, explicit endpoints, multicast scouting off."""
+
+from __future__ import annotations
+
+import json
+
+import zenoh
+
+
+def open_session(listen: list[str] = (), connect: list[str] = (), config_file: str = "") -> zenoh.Session:
+    """A peer session on the given endpoints. Connections are retried in the background, so
+    either side may start first and a restarted peer is picked up again."""
+    conf = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
+    if not config_file:
+        conf.insert_json5("mode", '"peer"')
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    if listen:
+        conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    if connect:
+        conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
+        conf.insert_json5("connect/timeout_ms", "0")
+        conf.insert_json5("connect/exit_on_failure", "false")
+    return zenoh.open(conf)
+
+
+def control_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
+    """Publisher for control traffic: express (no batching), real-time priority, drop on
+    congestion (a stale control sample is worth less than a blocked loop)."""
+    return session.declare_publisher(
+        key,
+        express=True,
+        priority=zenoh.Priority.REAL_TIME,
+        congestion_control=zenoh.CongestionControl.DROP,
+    )
+
+
+def reply_json(query: zenoh.Query, obj: dict, ok: bool = True) -> None:
+    """Answer a query with JSON: reply on success, reply_err on refusal."""
+    payload = json.dumps(obj)
+    if ok:
+        query.reply(query.key_expr, payload, encoding=zenoh.Encoding.APPLICATION_JSON)
+    else:
+        query.reply_err(payload, encoding=zenoh.Encoding.APPLICATION_JSON)
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that is free right now (tests and `crawld sim`)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
