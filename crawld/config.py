@@ -105,6 +105,7 @@ class SafetyConfig(_Section):
     max_roll_deg: float = Field(40.0, gt=0, le=180)
     min_pitch_deg: float = Field(-20.0, ge=-180, le=180)
     max_pitch_deg: float = Field(75.0, ge=-180, le=180)
+    contact_fall: bool = Field(True, description="torso/head on the ground counts as a fall")
 
 
 class BridgeConfig(_Section):

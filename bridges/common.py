@@ -1,0 +1,163 @@
+"""What every bridge shares: the command watchdog and the zenoh side of the bridge protocol.
+
+A bridge process owns a robot (PyBullet or NAOqi) and one BridgeServer. The server decodes
+commands (refusing malformed ones: counted, logged, never applied), publishes sensor samples,
+holds the liveliness token and answers bridge/status.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import threading
+import time
+
+import zenoh
+
+from crawld import protocol
+from crawld.zsession import control_publisher, reply_json
+
+log = logging.getLogger("crawld.bridge")
+
+
+class Watchdog:
+    """Command watchdog, pure (time passed in, seconds).
+
+    waiting: no command yet · ok: commands arriving · hold: none for watchdog_s, keep the last
+    targets · relax: none for watchdog_s + relax_after_s, stiffness ramps to 0 over ramp_s ·
+    relaxed: stiffness is 0.
+    """
+
+    def __init__(self, watchdog_s: float, relax_after_s: float, ramp_s: float):
+        self.watchdog_s, self.relax_after_s, self.ramp_s = watchdog_s, relax_after_s, ramp_s
+        self.last: float | None = None
+
+    def command_received(self, now: float) -> None:
+        self.last = now
+
+    def silence(self, now: float) -> float:
+        return 0.0 if self.last is None else now - self.last
+
+    def state(self, now: float) -> str:
+        if self.last is None:
+            return "waiting"
+        quiet = now - self.last - self.watchdog_s
+        if quiet < 0:
+            return "ok"
+        if quiet < self.relax_after_s:
+            return "hold"
+        return "relax" if quiet < self.relax_after_s + self.ramp_s else "relaxed"
+
+    def stiffness_scale(self, now: float) -> float:
+        """1 while ok/hold/waiting, then a linear ramp to 0."""
+        if self.last is None:
+            return 1.0
+        into = now - self.last - self.watchdog_s - self.relax_after_s
+        return float(min(1.0, max(0.0, 1.0 - into / self.ramp_s)))
+
+
+class BridgeServer:
+    """The zenoh side of a bridge: command subscriber, sensor publisher, status, liveliness."""
+
+    def __init__(self, session: zenoh.Session, robot: str, backend: str, status_extra=None):
+        self.session, self.robot, self.backend = session, robot, backend
+        self.keys = protocol.keys(robot)
+        self._status_extra = status_extra or (lambda: {})
+        self._cond = threading.Condition()
+        self._command: protocol.Command | None = None
+        self.received = 0
+        self.rejected = 0
+        self.last_error = ""
+        self.seq = 0
+        self._pub = control_publisher(session, self.keys["sensors"])
+        self._sub = session.declare_subscriber(self.keys["command"], self._on_command)
+        self._status = session.declare_queryable(self.keys["status"], self._on_status)
+        self._token = session.liveliness().declare_token(self.keys["alive"])
+        self._extra = []
+
+    # --- commands -------------------------------------------------------------------------
+    def _on_command(self, sample: zenoh.Sample) -> None:
+        try:
+            cmd = protocol.decode_command(sample.payload.to_bytes())
+        except protocol.ProtocolError as e:
+            self.rejected += 1
+            self.last_error = f"command refused: {e}"
+            if self.rejected <= 10 or self.rejected % 1000 == 0:
+                log.warning("%s (%d refused so far)", self.last_error, self.rejected)
+            return
+        with self._cond:
+            self._command = cmd
+            self.received += 1
+            self._cond.notify_all()
+
+    def latest(self) -> protocol.Command | None:
+        with self._cond:
+            return self._command
+
+    def wait_command(self, ack: int, timeout: float) -> protocol.Command | None:
+        """Block until a command answering sensor sample `ack` arrives (lockstep)."""
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while self._command is None or self._command.ack != ack:
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return None
+                self._cond.wait(left)
+            return self._command
+
+    # --- sensors --------------------------------------------------------------------------
+    def publish(self, sensor: protocol.Sensor, new: bool = True) -> None:
+        """Stamp and publish a sample. new=False re-sends the last one (lockstep heartbeat)."""
+        if new:
+            self.seq += 1
+            sensor.seq = self.seq
+            sensor.stamp_ns = time.monotonic_ns()
+        self._pub.put(protocol.encode_sensor(sensor))
+
+    # --- status and extra queryables -------------------------------------------------------
+    def status(self) -> dict:
+        return {
+            "robot": self.robot,
+            "backend": self.backend,
+            "commands_received": self.received,
+            "commands_refused": self.rejected,
+            "last_error": self.last_error,
+            "sensor_seq": self.seq,
+            **self._status_extra(),
+        }
+
+    def _on_status(self, query: zenoh.Query) -> None:
+        reply_json(query, self.status())
+
+    def queryable(self, key: str, handler) -> None:
+        """Declare a JSON queryable: handler(payload_text) -> dict, raising ValueError to refuse."""
+
+        def on_query(query: zenoh.Query) -> None:
+            text = query.payload.to_string() if query.payload is not None else ""
+            try:
+                reply_json(query, {"ok": True, **handler(text)})
+            except ValueError as e:
+                reply_json(query, {"ok": False, "error": str(e)}, ok=False)
+            except Exception as e:  # a handler bug must not kill the bridge
+                log.exception("query %s failed", key)
+                reply_json(query, {"ok": False, "error": f"internal error: {e}"}, ok=False)
+
+        self._extra.append(self.session.declare_queryable(key, on_query))
+
+    def close(self) -> None:
+        for ent in [self._sub, self._status, self._token, self._pub, *self._extra]:
+            try:
+                ent.undeclare()
+            except Exception:
+                pass
+
+
+def parse_json_object(text: str, what: str) -> dict:
+    """A JSON object payload or ValueError naming what was expected."""
+    try:
+        obj = json.loads(text)
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        raise ValueError(f"{what}: payload must be a JSON object") from None
+    if not isinstance(obj, dict):
+        raise ValueError(f"{what}: payload must be a JSON object")
+    return obj

@@ -1,0 +1,34 @@
+"""Safety limits applied to every joint command, whatever produced it. Pure functions."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from crawld import robot
+from crawld.config import SafetyConfig
+
+
+def slew_step(dt: float, scale: float) -> np.ndarray:
+    """Largest per-tick change of each joint target: a fraction of NAO's max joint speed."""
+    return robot.VELOCITY * scale * dt
+
+
+def limit(q_new: np.ndarray, q_prev: np.ndarray, max_step: np.ndarray) -> np.ndarray:
+    """q_new moved at most max_step from q_prev, then clipped into NAO's joint range."""
+    q = q_prev + np.clip(q_new - q_prev, -max_step, max_step)
+    return np.clip(q, robot.LOWER, robot.UPPER)
+
+
+def fallen(imu_angle: np.ndarray, cfg: SafetyConfig, margin: float = 1.0) -> str:
+    """'' when the torso is within limits, else the reason. margin < 1 tightens the limits
+    (used as hysteresis: upright again only well inside them)."""
+    roll, pitch = math.degrees(imu_angle[0]), math.degrees(imu_angle[1])
+    mid = 0.5 * (cfg.min_pitch_deg + cfg.max_pitch_deg)
+    half = 0.5 * (cfg.max_pitch_deg - cfg.min_pitch_deg) * margin
+    if abs(roll) > cfg.max_roll_deg * margin:
+        return f"torso roll {roll:.1f}° beyond ±{cfg.max_roll_deg * margin:.1f}°"
+    if not mid - half <= pitch <= mid + half:
+        return f"torso pitch {pitch:.1f}° outside [{mid - half:.1f}°, {mid + half:.1f}°]"
+    return ""
