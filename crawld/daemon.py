@@ -1,0 +1,283 @@
+"""`crawld run`: the control daemon. The loop owns time; zenoh callbacks only parse and hand over.
+
+Each tick: latest sensor sample → Controller.update → slew/limit-checked command published to
+the bridge. Realtime: absolute deadlines (crawld.loop.Ticker). Lockstep (sim): one tick per new
+sensor sample, dt = the control period, like ROS's use_sim_time.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import signal
+import threading
+import time
+
+import numpy as np
+import zenoh
+
+from crawld import commands, protocol
+from crawld.config import Config
+from crawld.controller import Controller
+from crawld.loop import ExternalTicker, Ticker
+from crawld.notify import Notifier
+from crawld.zsession import control_publisher, open_session, reply_json
+
+log = logging.getLogger("crawld.daemon")
+
+CMD_FIELDS = ("speed", "turn", "gait", "mode")
+
+
+def daemon_keys(robot: str) -> dict[str, str]:
+    p = f"crawl/{robot}"
+    return {
+        **{f: f"{p}/cmd/{f}" for f in CMD_FIELDS},
+        "status": f"{p}/status",
+        "state": f"{p}/state",
+        "alive": f"{p}/alive/daemon",
+    }
+
+
+class Daemon:
+    """Zenoh interface + control loop around a Controller."""
+
+    def __init__(self, cfg: Config, session: zenoh.Session, robot: str, lockstep: bool = False,
+                 telemetry=None, rng: np.random.Generator | None = None):
+        self.cfg, self.session, self.robot, self.lockstep = cfg, session, robot, lockstep
+        self.period = 1.0 / cfg.loop.rate_hz
+        self.ctl = Controller(cfg, rng)
+        self.lock = threading.Lock()
+        self.keys, self.bkeys = daemon_keys(robot), protocol.keys(robot)
+        self.telemetry = telemetry
+        self.ticker = ExternalTicker(cfg.loop.rate_hz) if lockstep else Ticker(
+            cfg.loop.rate_hz, cfg.loop.spin_us)
+        self.notifier = Notifier()
+        self.on_tick = []  # hooks f(daemon, sensor, q, stiffness) — `crawld sim` records here
+        self._cond = threading.Condition()
+        self._sensor: protocol.Sensor | None = None
+        self._sensor_at = 0.0  # monotonic s of the last sample
+        self._bridge_alive = False
+        self.sensors_refused = 0
+        self.cmd_seq = 0
+        self.stop = threading.Event()
+        self._pub = control_publisher(session, self.bkeys["command"])
+        self._state_pub = session.declare_publisher(self.keys["state"])
+        self._ents = [
+            session.declare_subscriber(self.bkeys["sensors"], self._on_sensor),
+            session.liveliness().declare_subscriber(self.bkeys["alive"], self._on_bridge_alive,
+                                                    history=True),
+            session.declare_queryable(self.keys["status"], self._on_status),
+            session.liveliness().declare_token(self.keys["alive"]),
+        ]
+        for f in CMD_FIELDS:
+            self._ents.append(session.declare_subscriber(self.keys[f], self._cmd_put(f)))
+            self._ents.append(session.declare_queryable(self.keys[f], self._cmd_query(f)))
+
+    # --- zenoh callbacks (never touch the robot; only parse and hand over) ----------------
+    def _on_sensor(self, sample: zenoh.Sample) -> None:
+        try:
+            s = protocol.decode_sensor(sample.payload.to_bytes())
+        except protocol.ProtocolError as e:
+            self.sensors_refused += 1
+            if self.sensors_refused <= 10:
+                log.warning("sensor sample refused: %s", e)
+            return
+        with self._cond:
+            self._sensor, self._sensor_at = s, time.monotonic()
+            self._cond.notify_all()
+
+    def _on_bridge_alive(self, sample: zenoh.Sample) -> None:
+        self._bridge_alive = sample.kind == zenoh.SampleKind.PUT
+        if not self._bridge_alive:
+            log.warning("bridge liveliness token gone")
+            with self._cond:
+                self._sensor = None
+                self._cond.notify_all()
+
+    def handle(self, field: str, raw: bytes) -> tuple[bool, dict]:
+        try:
+            value = commands.parse(field, raw, self.cfg.commands)
+            with self.lock:
+                new = self.ctl.command(field, value)
+        except commands.CommandError as e:
+            log.info("refused %s: %s", field, e)
+            return False, {"ok": False, "error": str(e)}
+        return True, {"ok": True, **new}
+
+    def _cmd_put(self, field):
+        def on_put(sample: zenoh.Sample) -> None:
+            self.handle(field, sample.payload.to_bytes())
+        return on_put
+
+    def _cmd_query(self, field):
+        def on_query(query: zenoh.Query) -> None:
+            raw = query.payload.to_bytes() if query.payload is not None else b""
+            ok, reply = self.handle(field, raw)
+            reply_json(query, reply, ok)
+        return on_query
+
+    def status(self) -> dict:
+        with self.lock:
+            snap = self.ctl.snapshot()
+        age = (time.monotonic() - self._sensor_at) * 1000 if self._sensor_at else None
+        connected = self._sensor is not None and age is not None and (
+            age <= self.cfg.daemon.bridge_timeout_ms)
+        return {
+            "robot": self.robot,
+            **snap,
+            "bridge": {"connected": connected, "age_ms": None if age is None else round(age, 1),
+                       "alive": self._bridge_alive, "sensors_refused": self.sensors_refused},
+            "loop": self.ticker.stats.summary(),
+            "telemetry_drops": getattr(self.telemetry, "drops", 0),
+        }
+
+    def _on_status(self, query: zenoh.Query) -> None:
+        reply_json(query, self.status())
+
+    def _state_loop(self) -> None:
+        period = 1.0 / self.cfg.daemon.state_hz
+        while not self.stop.wait(period):
+            st = self.status()
+            with self.lock:
+                st["cpg"] = {"x": self.ctl.cpg.x.round(4).tolist(), "y": self.ctl.cpg.y.round(4).tolist()}
+                q = self.ctl.q_cmd
+                st["targets"] = None if q is None else q.round(4).tolist()
+                transitions, self.ctl.transitions = self.ctl.transitions, []
+            st["transitions"] = [{"from": a, "to": b, "why": w} for a, b, w in transitions]
+            self._state_pub.put(json.dumps(st))
+            for a, b, w in transitions:
+                if self.telemetry is not None:
+                    self.telemetry.event(f"mode {a} → {b}: {w}")
+            self.notifier.status(f"mode={st['mode']} jitter_p99_us={st['loop']['jitter_us']['p99']}")
+
+    # --- the control loop -----------------------------------------------------------------
+    def _next_sensor(self, last_seq: int) -> protocol.Sensor | None:
+        """Lockstep: wait for a sample newer than last_seq (None on bridge timeout)."""
+        deadline = time.monotonic() + self.cfg.daemon.bridge_timeout_ms / 1000.0
+        with self._cond:
+            while self._sensor is None or self._sensor.seq == last_seq:
+                left = deadline - time.monotonic()
+                if left <= 0 or self.stop.is_set():
+                    return None
+                self._cond.wait(min(left, 0.05))
+            return self._sensor
+
+    def tick(self, s: protocol.Sensor | None) -> None:
+        t0 = time.perf_counter_ns()
+        if s is None:
+            if self.ctl.last_sensor is not None or self.ctl.mode != "fault":
+                with self.lock:
+                    if self.ctl.last_sensor is not None:
+                        self.ctl.sensor_lost()
+        else:
+            with self.lock:
+                q, stiff = self.ctl.update(s, self.period)
+            self.cmd_seq += 1
+            self._pub.put(protocol.encode_command(protocol.Command(
+                seq=self.cmd_seq, stamp_ns=time.monotonic_ns(), ack=s.seq, q=q, stiffness=stiff)))
+            for hook in self.on_tick:
+                hook(self, s, q, stiff)
+            if self.telemetry is not None:
+                self._log_telemetry(s, q)
+        self.ticker.stats.record_compute(time.perf_counter_ns() - t0)
+        self.notifier.watchdog_tick(time.monotonic_ns())
+
+    def _log_telemetry(self, s: protocol.Sensor, q: np.ndarray) -> None:
+        from crawld.telemetry import TickRecord
+
+        c = self.ctl
+        stats = self.ticker.stats
+        self.telemetry.log(TickRecord(
+            tick=self.ticker.ticks, t=s.sim_time, x=c.cpg.x.copy(), y=c.cpg.y.copy(),
+            q_target=q.copy(), q_meas=s.q, imu=s.imu_angle, pose=s.pose, pose_valid=s.pose_valid,
+            speed_cmd=c.speed_cmd, turn_cmd=c.turn_cmd, speed=c.speed, turn=c.turn,
+            jitter_us=stats.last_jitter_us(), compute_us=stats.last_compute_us(), mode=c.mode))
+
+    def run(self, until=None) -> None:
+        """Tick until stop is set (or until(daemon) returns True)."""
+        threading.Thread(target=self._state_loop, name="crawld-state", daemon=True).start()
+        self.notifier.ready()
+        timeout = self.cfg.daemon.bridge_timeout_ms / 1000.0
+        last_seq = -1
+        while not self.stop.is_set() and not (until and until(self)):
+            if self.lockstep:
+                s = self._next_sensor(last_seq)
+                if s is not None:
+                    last_seq = s.seq
+                    self.ticker.tick()
+            else:
+                self.ticker.wait()
+                with self._cond:
+                    s = self._sensor
+                    if s is not None and time.monotonic() - self._sensor_at > timeout:
+                        s = self._sensor = None
+            self.tick(s)
+
+    def shutdown(self, rest_timeout: float = 4.0) -> None:
+        """SIGTERM path: rest (lower, stiffness off), then stop."""
+        self.notifier.stopping()
+        if self.ctl.last_sensor is not None:
+            with self.lock:
+                try:
+                    self.ctl.command("mode", "rest")
+                except commands.CommandError:
+                    pass
+            end = time.monotonic() + rest_timeout
+            self.stop.clear()
+            self.run(until=lambda d: d.ctl.rested or time.monotonic() > end)
+        self.stop.set()
+
+    def close(self) -> None:
+        self.stop.set()
+        for e in self._ents:
+            try:
+                e.undeclare()
+            except Exception:
+                pass
+        if self.telemetry is not None:
+            self.telemetry.close()
+
+
+def main(args, cfg: Config) -> int:
+    from crawld.rt import gc_guard, realtime_setup
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    robot = args.robot or cfg.robot.name
+    listen = args.listen or cfg.zenoh.listen
+    connect = args.connect or (cfg.zenoh.connect or cfg.zenoh.bridge_listen)
+    session = open_session(listen, connect, cfg.zenoh.config_file)
+    telemetry = None
+    spec = args.rerun or cfg.telemetry.rerun
+    if spec and spec != "off":
+        from crawld.telemetry import Telemetry
+
+        telemetry = Telemetry(spec, cfg.telemetry, robot)
+        if telemetry.url:
+            print(f"rerun: {telemetry.url}", flush=True)
+    d = Daemon(cfg, session, robot, lockstep=bool(getattr(args, "lockstep", False)),
+               telemetry=telemetry)
+    if cfg.daemon.autostart:
+        threading.Thread(target=_autostart, args=(d,), daemon=True).start()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: d.stop.set())
+    log.info(realtime_setup(cfg.loop))
+    log.info("daemon %s: %s bridge, %g Hz, listen %s, connect %s", robot, args.bridge,
+             cfg.loop.rate_hz, listen, connect)
+    print(f"crawld daemon ready robot={robot}", flush=True)
+    try:
+        with gc_guard(cfg.loop.gc_freeze):
+            d.run()
+            d.shutdown()
+    finally:
+        d.close()
+        session.close()
+    return 0
+
+
+def _autostart(d: Daemon) -> None:
+    while not d.stop.is_set():
+        if d.ctl.last_sensor is not None:
+            ok, _ = d.handle("mode", b"start")
+            if ok:
+                return
+        time.sleep(0.05)

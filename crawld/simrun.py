@@ -1,0 +1,135 @@
+"""`crawld sim`: the main job. A `crawld bridge sim` child process (lockstep unless --realtime)
+and the daemon in this process, over the same zenoh path as on a robot; prints a summary and,
+with --json, the summary object as the last stdout line."""
+
+from __future__ import annotations
+
+import json
+import logging
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from crawld import summary
+from crawld.config import Config
+from crawld.daemon import Daemon
+from crawld.zsession import free_port, open_session
+
+log = logging.getLogger("crawld.sim")
+
+
+class Recorder:
+    """Per-tick arrays for the summary (preallocated: no growth inside the loop)."""
+
+    def __init__(self, n: int):
+        self.n, self.i = n, 0
+        self.t = np.zeros(n)
+        self.pose = np.zeros((n, 7))
+        self.roll = np.zeros(n)
+        self.y = np.zeros((n, 4))
+        self.fell = False
+
+    def __call__(self, d: Daemon, s, q, stiffness) -> None:
+        if self.i < self.n:
+            self.t[self.i], self.pose[self.i], self.roll[self.i] = s.sim_time, s.pose, s.imu_angle[0]
+            self.y[self.i] = d.ctl.cpg.y
+            self.i += 1
+        self.fell |= d.ctl.fault == "fallen"
+
+
+def spawn_bridge(args, robot: str, listen: str, connect: str, lockstep: bool,
+                 seed: int | None) -> subprocess.Popen:
+    cmd = [sys.executable, "-m", "crawld.cli", "bridge", "sim",
+           "--lockstep" if lockstep else "--realtime", "--robot", robot,
+           "--listen", listen, "--connect", connect]
+    if args.config:
+        cmd += ["--config", args.config]
+    for s in args.set:
+        cmd += ["--set", s]
+    if seed is not None:
+        cmd += ["--seed", str(seed)]
+    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL)
+
+
+def run_sim(args, cfg: Config) -> dict:
+    robot = cfg.robot.name
+    p_daemon, p_bridge = free_port(), free_port()
+    d_ep, b_ep = f"tcp/127.0.0.1:{p_daemon}", f"tcp/127.0.0.1:{p_bridge}"
+    seed = args.seed if args.seed is not None else cfg.sim.seed
+    lockstep = not args.realtime
+    bridge = spawn_bridge(args, robot, b_ep, d_ep, lockstep, seed)
+    session = open_session([d_ep], [b_ep])
+    telemetry = None
+    spec = args.rerun or cfg.telemetry.rerun
+    if spec and spec != "off":
+        from crawld.telemetry import Telemetry
+
+        telemetry = Telemetry(spec, cfg.telemetry, robot)
+        if telemetry.url:
+            print(f"rerun: {telemetry.url}", flush=True)
+    d = Daemon(cfg, session, robot, lockstep=lockstep, telemetry=telemetry,
+               rng=np.random.default_rng(seed))
+    n_ticks = int(round(args.seconds * cfg.loop.rate_hz))
+    rec = Recorder(n_ticks)
+    d.on_tick.append(rec)
+    try:
+        deadline = time.monotonic() + 60
+        while d._sensor is None:  # first sample: the bridge is up and settled
+            if bridge.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError("sim bridge did not come up")
+            with d._cond:
+                d._cond.wait(0.05)
+        for field, value in (("speed", args.speed), ("turn", args.turn), ("gait", args.gait)):
+            if value is not None:
+                ok, reply = d.handle(field, str(value).encode())
+                if not ok:
+                    raise ValueError(reply["error"])
+        ok, reply = d.handle("mode", b"start")
+        if not ok:
+            raise RuntimeError(reply["error"])
+        wall0 = time.perf_counter()
+        d.run(until=lambda dd: rec.i >= n_ticks or bridge.poll() is not None)
+        wall = time.perf_counter() - wall0
+    finally:
+        d.close()
+        bridge.terminate()
+        try:
+            bridge.wait(10)
+        except subprocess.TimeoutExpired:
+            bridge.kill()
+        session.close()
+    if rec.i < 2:
+        raise RuntimeError("sim bridge stopped before the run finished")
+    i = rec.i
+    out = {"sim_seconds": round(float(rec.t[i - 1] - rec.t[0]) + d.period, 4)}
+    out.update(summary.summarize(rec.t[:i], rec.pose[:i], rec.roll[:i], rec.y[:i]))
+    out["fell"] = bool(rec.fell)
+    out["realtime_factor"] = round(out["sim_seconds"] / wall, 3) if wall > 0 else None
+    out["loop"] = d.ticker.stats.summary()
+    out["seed"] = seed
+    return out
+
+
+def main(args, cfg: Config) -> int:
+    logging.basicConfig(level=logging.WARNING, format="%(name)s %(levelname)s %(message)s")
+    try:
+        res = run_sim(args, cfg)
+    except (ValueError, RuntimeError) as e:
+        print(f"crawld sim: {e}", file=sys.stderr)
+        return 1
+    lags = res["phase_lags_deg"]
+    print(f"simulated {res['sim_seconds']:.1f} s at {res['realtime_factor']}x real time "
+          f"(seed {res['seed']})")
+    print(f"distance {res['distance_m']:+.3f} m, lateral {res['lateral_m']:+.3f} m, "
+          f"heading {res['heading_change_deg']:+.1f}°, speed {res['speed_mps']:.3f} m/s "
+          f"(steady {res['steady_speed_mps']:.3f}), max roll {res['max_roll_deg']:.1f}°, "
+          f"fell {res['fell']}")
+    print("phase lags vs LArm: " + ", ".join(f"{k} {v:.1f}°" for k, v in lags.items()))
+    lp = res["loop"]
+    print(f"loop: {lp['ticks']} ticks at {lp['rate_hz']:g} Hz, compute p50 "
+          f"{lp['compute_us']['p50']} µs p99 {lp['compute_us']['p99']} µs")
+    if args.json:
+        print(json.dumps(res))
+    return 0

@@ -1,0 +1,133 @@
+"""The bridge protocol refuses anything it cannot trust and round-trips what it can."""
+
+import struct
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from crawld import protocol
+from crawld.robot import N_JOINTS
+
+from .conftest import wait_for
+
+
+def sensor(seq=7, **kw) -> protocol.Sensor:
+    rng = np.random.default_rng(seq)
+    base = dict(seq=seq, stamp_ns=123456789, sim_time=1.25, ack=6,
+                q=rng.uniform(-1, 1, N_JOINTS), dq=rng.uniform(-1, 1, N_JOINTS),
+                stiffness=rng.uniform(0, 1, N_JOINTS), imu_angle=np.array([0.01, 0.5, -0.2]),
+                gyro=np.array([0.1, 0.2, 0.3]), acc=np.array([0.0, 0.1, 9.81]), contacts=0b1111,
+                battery=0.8, pose=np.array([0.1, 0.2, 0.3, 0, 0, 0, 1.0]), pose_valid=True)
+    base.update(kw)
+    return protocol.Sensor(**base)
+
+
+def command(seq=3, **kw) -> protocol.Command:
+    base = dict(seq=seq, stamp_ns=42, ack=2, q=np.linspace(-0.5, 0.5, N_JOINTS),
+                stiffness=np.full(N_JOINTS, 0.75), speed_limit=None)
+    base.update(kw)
+    return protocol.Command(**base)
+
+
+def test_sensor_round_trip_keeps_every_field_to_float32_precision():
+    s = sensor()
+    back = protocol.decode_sensor(protocol.encode_sensor(s))
+    assert (back.seq, back.stamp_ns, back.ack, back.contacts) == (7, 123456789, 6, 0b1111)
+    assert back.sim_time == 1.25 and back.pose_valid
+    for f in ("q", "dq", "stiffness", "imu_angle", "gyro", "acc", "pose"):
+        np.testing.assert_allclose(getattr(back, f), getattr(s, f), atol=1e-6)
+    assert back.contact("LHand") and back.contact("RKnee") and not back.contact("Torso")
+    assert len(protocol.encode_sensor(s)) == protocol.SENSOR_SIZE
+
+
+def test_command_round_trip_with_and_without_speed_limit():
+    back = protocol.decode_command(protocol.encode_command(command()))
+    assert back.speed_limit is None and back.seq == 3 and back.ack == 2
+    np.testing.assert_allclose(back.q, np.linspace(-0.5, 0.5, N_JOINTS), atol=1e-6)
+    back = protocol.decode_command(protocol.encode_command(command(speed_limit=0.5)))
+    assert back.speed_limit == 0.5
+
+
+@pytest.mark.parametrize("mutate, reason", [
+    (lambda b: b[:-1], "size"),
+    (lambda b: b + b"\0", "size"),
+    (lambda b: b[:10], "shorter than the header"),
+    (lambda b: b"XXX" + b[3:], "magic"),
+    (lambda b: b[:3] + bytes([9]) + b[4:], "version"),
+    (lambda b: b[:4] + bytes([protocol.KIND_SENSOR]) + b[5:], "kind"),
+    (lambda b: b[:6] + struct.pack("<H", 24) + b[8:], "joint count"),
+])
+def test_malformed_commands_are_refused_with_the_reason(mutate, reason):
+    good = protocol.encode_command(command())
+    with pytest.raises(protocol.ProtocolError, match=reason):
+        protocol.decode_command(mutate(good))
+
+
+@pytest.mark.parametrize("field, value", [("q", np.nan), ("q", np.inf), ("stiffness", np.nan)])
+def test_non_finite_values_are_refused(field, value):
+    c = command()
+    getattr(c, field)[4] = value
+    with pytest.raises(protocol.ProtocolError, match="NaN or inf"):
+        protocol.decode_command(protocol.encode_command(c))
+    s = sensor()
+    s.q[0] = np.nan
+    with pytest.raises(protocol.ProtocolError, match="NaN or inf"):
+        protocol.decode_sensor(protocol.encode_sensor(s))
+
+
+def test_stiffness_and_speed_limit_ranges_are_enforced():
+    c = command()
+    c.stiffness[0] = 1.5
+    with pytest.raises(protocol.ProtocolError, match="stiffness"):
+        protocol.decode_command(protocol.encode_command(c))
+    with pytest.raises(protocol.ProtocolError, match="speed_limit"):
+        protocol.decode_command(protocol.encode_command(command(speed_limit=2.0)))
+
+
+@settings(max_examples=10_000, deadline=None, suppress_health_check=list(HealthCheck))
+@given(st.binary(max_size=2 * protocol.COMMAND_SIZE))
+def test_random_bytes_never_decode_into_anything_but_a_protocol_error(raw):
+    for decode in (protocol.decode_command, protocol.decode_sensor):
+        try:
+            decode(raw)
+        except protocol.ProtocolError:
+            pass
+
+
+def test_bridge_server_counts_refused_commands_and_keeps_the_last_good_one(session_pair):
+    from bridges.common import BridgeServer
+
+    bridge_side, daemon_side = session_pair
+    server = BridgeServer(bridge_side, "t1", "test")
+    keys = protocol.keys("t1")
+    pub = daemon_side.declare_publisher(keys["command"])
+    good = command(seq=1)
+    wait_for(lambda: (pub.put(protocol.encode_command(good)), server.latest())[1] is not None,
+             what="first command")
+    for junk in (b"", b"\x00" * 5, protocol.encode_command(good)[:-3], b"CRW" + b"\xff" * 200):
+        pub.put(junk)
+    wait_for(lambda: server.rejected >= 4, what="4 refusals counted")
+    assert server.latest().seq == 1 and "refused" in server.last_error
+    got = []
+    sub = daemon_side.declare_subscriber(keys["sensors"], lambda s: got.append(
+        protocol.decode_sensor(s.payload.to_bytes())))
+    wait_for(lambda: (server.publish(sensor()), got)[1], what="sensor sample")
+    assert got[-1].seq >= 1 and got[-1].stamp_ns > 0
+    sub.undeclare()
+    server.close()
+
+
+def test_watchdog_holds_then_ramps_stiffness_to_zero():
+    from bridges.common import Watchdog
+
+    w = Watchdog(0.1, 2.0, 1.0)
+    assert w.state(0.0) == "waiting" and w.stiffness_scale(5.0) == 1.0
+    w.command_received(10.0)
+    assert w.state(10.05) == "ok" and w.stiffness_scale(10.05) == 1.0
+    assert w.state(10.2) == "hold" and w.stiffness_scale(11.0) == 1.0
+    assert w.state(12.3) == "relax" and w.stiffness_scale(12.6) == pytest.approx(0.5)
+    assert w.state(13.2) == "relaxed" and w.stiffness_scale(13.2) == 0.0
+    w.command_received(14.0)
+    assert w.state(14.0) == "ok" and w.stiffness_scale(14.0) == 1.0
