@@ -110,7 +110,7 @@ class Controller:
             self._enter("resting", "rest command")
             return
         if self.mode == "fault":
-            if self.fault == "bridge lost":
+            if self.fault == "bridge lost" and self.last_sensor is None:
                 raise CommandError(f"mode: cannot {verb}, fault: bridge lost")
             why = self.upright()
             if why:
