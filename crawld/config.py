@@ -144,9 +144,18 @@ class ZenohConfig(_Section):
 
 
 class TelemetryConfig(_Section):
+    """Rerun telemetry (crawld.telemetry): off the control thread, bounded, dropping."""
+
     rerun: str = "off"
     decimation: int = Field(1, ge=1, le=1000, description="log every n-th tick")
-    queue: int = Field(2048, ge=16, le=1_000_000)
+    queue: int = Field(2048, ge=16, le=1_000_000, description="records held for the drain thread")
+    batch: int = Field(50, ge=1, le=10_000, description="ticks per send_columns batch")
+    flush_s: float = Field(0.5, gt=0, le=10, description="longest a logged tick waits to be sent")
+    urdf: str = Field("", description="URDF shown in 3D; empty = crawld.robot.urdf_path()")
+    grpc_port: int = Field(9876, ge=0, le=65535, description="--rerun serve: gRPC port")
+    web_port: int = Field(9090, ge=0, le=65535, description="--rerun serve: web viewer port")
+    trail_s: float = Field(3.0, gt=0, le=600, description="phase-portrait trail in the viewer, s")
+    window_s: float = Field(20.0, gt=0, le=3600, description="time-series window in the viewer, s")
 
 
 class Config(_Section):

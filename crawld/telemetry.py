@@ -1,0 +1,364 @@
+"""Rerun telemetry of the control loop, kept off the control thread.
+
+``Telemetry.log(rec)`` runs on the control thread every tick and only counts, decimates and
+appends the record to a bounded queue (a full queue drops and counts, never blocks). The queue
+is a ``collections.deque`` with a length check: append is one atomic C call with no lock to
+contend for, where ``queue.Queue.put_nowait`` takes a mutex and a condition (≈ 1 µs against
+≈ 8 µs per call measured on the 2-core box). A background thread polls it and sends each batch
+to Rerun column-wise (``send_columns``, one call per entity), so Rerun's cost never lands on
+the loop.
+
+Ownership: a TickRecord and its arrays belong to Telemetry once logged; the caller passes
+fresh arrays (copies) and never mutates them afterwards. Entity paths are listed in
+docs/telemetry.md; crawld.report reads them back by the names below.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+from collections import deque
+import threading
+import time
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+from urllib.parse import quote
+
+import numpy as np
+
+from crawld import robot as nao
+
+log = logging.getLogger("crawld.telemetry")
+
+SPEC_FORMS = "off | spawn | serve | connect=URL | save=FILE.rrd"
+GRPC_SCHEMES = ("rerun://", "rerun+http://", "rerun+https://")
+DEFAULT_CONNECT = "rerun+http://127.0.0.1:9876/proxy"
+
+# Entity paths (crawld.report and docs/telemetry.md use the same names).
+CPG_X = "/cpg/x"  # Scalars, 4 series in LIMBS order
+CPG_Y = "/cpg/y"
+PHASE = "/cpg/phase/{limb}"  # LineStrips2D: one (x, y) segment per logged tick
+JOINT = "/joints/{joint}"  # Scalars [target, measured], rad, every Body joint
+JOINT_TF = "/robot/joints/{joint}"  # Transform3D from the URDF joint at q_meas
+POSE = "/robot/pose"  # Transform3D world ← torso link
+TORSO = "/world/torso"  # Points3D torso position (valid poses only)
+ROLL, PITCH, YAW = "/torso/roll", "/torso/pitch", "/torso/yaw"  # Scalars, deg
+PITCH_ROLL = "/torso/pitch_roll"  # LineStrips2D (pitch, roll) deg segments
+SPEED, TURN = "/cmd/speed", "/cmd/turn"  # Scalars [command, ramped]
+JITTER, COMPUTE = "/loop/jitter_us", "/loop/compute_us"
+DROPS = "/telemetry/drops"  # Scalars, one row per batch
+EVENTS = "/events"  # TextLog
+WORLD_FRAME = "tf#/"  # the 3D view's root frame (entity "/")
+
+_COLORS = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40)]  # LArm RArm LLeg RLeg
+
+
+@dataclass(slots=True)
+class TickRecord:
+    tick: int
+    t: float  # robot/sim time, s
+    x: np.ndarray  # (4,) CPG x of LArm, RArm, LLeg, RLeg
+    y: np.ndarray  # (4,)
+    q_target: np.ndarray  # (26,) Body order (crawld.robot.NAMES)
+    q_meas: np.ndarray  # (26,)
+    imu: np.ndarray  # (3,) roll, pitch, yaw rad
+    pose: np.ndarray  # (7,) torso world x, y, z, qx, qy, qz, qw
+    pose_valid: bool
+    speed_cmd: float
+    turn_cmd: float
+    speed: float  # ramped value in effect
+    turn: float
+    jitter_us: float
+    compute_us: float
+    mode: str
+
+
+def parse_spec(spec: str) -> tuple[str, str]:
+    """(kind, target) of a --rerun SPEC; ValueError naming the allowed forms otherwise."""
+    s = (spec or "").strip()
+    kind, sep, target = s.partition("=")
+    if kind in ("off", "spawn", "serve") and not sep:
+        return kind, ""
+    if kind == "connect":
+        url = target.strip() or DEFAULT_CONNECT
+        if not url.startswith(GRPC_SCHEMES):
+            raise ValueError(f"--rerun {spec!r}: connect URL must start with "
+                             f"{', '.join(GRPC_SCHEMES)} (e.g. {DEFAULT_CONNECT})")
+        return kind, url
+    if kind == "save" and sep:
+        path = Path(target.strip())
+        if path.suffix != ".rrd":
+            raise ValueError(f"--rerun {spec!r}: save needs a FILE.rrd path (allowed: {SPEC_FORMS})")
+        parent = path.parent if str(path.parent) else Path(".")
+        if not parent.is_dir():
+            raise ValueError(f"--rerun {spec!r}: directory {str(parent)!r} does not exist")
+        return kind, str(path)
+    raise ValueError(f"--rerun {spec!r}: allowed: {SPEC_FORMS}")
+
+
+def quat_from_rpy(rpy: np.ndarray) -> np.ndarray:
+    """(N, 3) roll, pitch, yaw (Z-Y-X) → (N, 4) quaternions x, y, z, w."""
+    h = 0.5 * np.asarray(rpy, dtype=float)
+    cr, sr = np.cos(h[:, 0]), np.sin(h[:, 0])
+    cp, sp = np.cos(h[:, 1]), np.sin(h[:, 1])
+    cy, sy = np.cos(h[:, 2]), np.sin(h[:, 2])
+    return np.stack([sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+                     cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy], axis=1)
+
+
+def _segments(prev: np.ndarray | None, pts: np.ndarray) -> np.ndarray:
+    """(N, 2, 2) line segments joining consecutive points, the first from `prev`."""
+    start = np.vstack([pts[:1] if prev is None else prev[None], pts[:-1]])
+    return np.stack([start, pts], axis=1)
+
+
+class _Model:
+    """The robot's URDF as Rerun sees it: static geometry, then joint transforms per tick."""
+
+    def __init__(self, path: str):
+        import rerun as rr
+
+        self.tree = rr.urdf.UrdfTree.from_file_path(path, "robot")
+        self.root = self.tree.root_link().name
+        self.joints = []  # (Body index, name, UrdfJoint) for the URDF's moving NAO joints
+        for i, name in enumerate(nao.NAMES):
+            j = self.tree.get_joint_by_name(name)
+            if j is not None and j.joint_type != "fixed":
+                self.joints.append((i, name, j))
+        self.hidden = (f"/robot/{self.tree.name}/collision_geometries",)
+
+
+class Telemetry:
+    """Rerun sink for the control loop; see the module docstring. spec: SPEC_FORMS."""
+
+    def __init__(self, spec: str, cfg, robot: str = "nao"):
+        self.kind, self.target = parse_spec(spec)
+        self.cfg = cfg
+        self.robot = robot
+        self.drops = 0  # records/events not enqueued (queue full)
+        self.errors = 0  # bad records seen by log(), failed batches in the drain thread
+        self.sent = 0  # records sent to Rerun
+        self.url: str | None = None  # serve: web viewer; connect: the gRPC URL; save: the file
+        self.grpc_url: str | None = None  # serve: endpoint for a native viewer
+        self._every = cfg.decimation
+        self._n = 0
+        self._now = (0, 0.0)  # (tick, t) of the last log() call, stamps events
+        self._queue: deque | None = None
+        if self.kind == "off":
+            return
+        import rerun as rr
+
+        from crawld import blueprint
+
+        self._rr = rr
+        self._rec = rr.RecordingStream("crawld", recording_id=uuid.uuid4())
+        self._model = self._load_model()
+        hidden = self._model.hidden if self._model else ()
+        self._open(blueprint.build(cfg, hidden))
+        self._log_static()
+        self._prev: dict[str, np.ndarray] = {}
+        self._last_pos = np.array([0.0, 0.0, 0.3])
+        self._queue = deque()
+        self._cap = cfg.queue
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._drain, name="crawld-telemetry", daemon=True)
+        self._thread.start()
+
+    # --- control-thread side: O(1), never blocks, never raises ----------------------------
+    def log(self, rec: TickRecord) -> None:
+        q = self._queue
+        if q is None:
+            return
+        try:
+            self._now = (rec.tick, rec.t)
+            n = self._n
+            self._n = n + 1
+            if n % self._every == 0:
+                if len(q) < self._cap:
+                    q.append(rec)
+                else:
+                    self.drops += 1
+        except Exception:
+            self.errors += 1
+
+    def event(self, text: str) -> None:
+        """A mode transition or other event, shown in the event log at the last tick's time."""
+        q = self._queue
+        if q is None:
+            return
+        if len(q) < self._cap:
+            q.append((self._now, str(text)))
+        else:
+            self.drops += 1
+
+    def close(self, timeout: float = 30.0) -> None:
+        """Send what is queued, stop the thread, close the sink (save=: a complete .rrd)."""
+        if self._queue is None:
+            return
+        self._queue = None
+        self._stop.set()
+        self._thread.join(timeout)
+        self._rec.flush(timeout_sec=timeout)
+        self._rec.disconnect()
+
+    # --- setup ------------------------------------------------------------------------------
+    def _load_model(self) -> _Model | None:
+        path = self.cfg.urdf or nao.urdf_path()
+        if not os.path.isfile(path):
+            log.warning("telemetry: no URDF at %s, 3D view without the robot model", path)
+            return None
+        return _Model(path)
+
+    def _open(self, bp) -> None:
+        rec = self._rec
+        if self.kind == "save":
+            rec.save(self.target, default_blueprint=bp)
+            self.url = self.target
+        elif self.kind == "connect":
+            rec.connect_grpc(self.target, default_blueprint=bp)
+            self.url = self.target
+        elif self.kind == "spawn":
+            rec.spawn(default_blueprint=bp)
+        else:  # serve
+            self.grpc_url = rec.serve_grpc(grpc_port=self.cfg.grpc_port, default_blueprint=bp)
+            self._rr.serve_web_viewer(web_port=self.cfg.web_port, open_browser=False,
+                                      connect_to=self.grpc_url)
+            self.url = f"http://127.0.0.1:{self.cfg.web_port}/?url={quote(self.grpc_url, safe='')}"
+
+    def _log_static(self) -> None:
+        rr, rec = self._rr, self._rec
+        rec.send_recording_name(f"crawld {self.robot}")
+        limbs = list(nao.LIMBS)
+        for path, unit in ((CPG_X, "x"), (CPG_Y, "y")):
+            rec.log(path, rr.SeriesLines(names=[f"{unit} {l}" for l in limbs], colors=_COLORS),
+                    static=True)
+        for i, limb in enumerate(limbs):
+            rec.log(PHASE.format(limb=limb), rr.LineStrips2D([], colors=[_COLORS[i]]), static=True)
+        for name in nao.NAMES:
+            rec.log(JOINT.format(joint=name), rr.SeriesLines(
+                names=[f"{name} target", f"{name} measured"], widths=[1.0, 2.0]), static=True)
+        for path, name in ((ROLL, "roll"), (PITCH, "pitch"), (YAW, "yaw"), (JITTER, "jitter µs"),
+                           (COMPUTE, "compute µs"), (DROPS, "drops")):
+            rec.log(path, rr.SeriesLines(names=[name]), static=True)
+        for path, name in ((SPEED, "speed"), (TURN, "turn")):
+            rec.log(path, rr.SeriesLines(names=[f"{name} command", f"{name} ramped"]), static=True)
+        rec.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        if self._model is not None:
+            self._model.tree.log_urdf_to_recording(rec)
+
+    # --- drain thread -----------------------------------------------------------------------
+    def _drain(self) -> None:
+        q, batch, due = self._queue, [], math.inf
+        poll = min(0.05, self.cfg.flush_s)
+        while True:
+            stopping = self._stop.wait(poll)
+            while True:
+                try:
+                    item = q.popleft()
+                except IndexError:
+                    break
+                if isinstance(item, TickRecord):
+                    if not batch:
+                        due = time.monotonic() + self.cfg.flush_s
+                    batch.append(item)
+                    if len(batch) >= self.cfg.batch:
+                        self._send(batch)
+                        batch, due = [], math.inf
+                else:  # an event: the ticks before it go first
+                    self._send(batch)
+                    batch, due = [], math.inf
+                    self._send_event(*item)
+            if stopping or time.monotonic() >= due:
+                self._send(batch)
+                batch, due = [], math.inf
+            if stopping:
+                return
+
+    def _send_event(self, now: tuple[int, float], text: str) -> None:
+        rr, rec = self._rr, self._rec
+        try:
+            rec.set_time("tick", sequence=int(now[0]))
+            rec.set_time("sim_time", duration=float(now[1]))
+            rec.log(EVENTS, rr.TextLog(text, level=rr.TextLogLevel.INFO))
+        except Exception:
+            self.errors += 1
+            log.exception("telemetry: event not logged")
+
+    def _send(self, recs: list[TickRecord]) -> None:
+        if not recs:
+            return
+        try:
+            self._send_columns(recs)
+            self.sent += len(recs)
+        except Exception:
+            self.errors += 1
+            log.exception("telemetry: batch of %d ticks not logged", len(recs))
+
+    def _send_columns(self, recs: list[TickRecord]) -> None:
+        rr, rec = self._rr, self._rec
+        n = len(recs)
+        tick = np.fromiter((r.tick for r in recs), np.int64, n)
+        t = np.fromiter((r.t for r in recs), float, n)
+        X = np.stack([r.x for r in recs])
+        Y = np.stack([r.y for r in recs])
+        QT = np.stack([r.q_target for r in recs])
+        QM = np.stack([r.q_meas for r in recs])
+        IMU = np.stack([r.imu for r in recs])
+        P = np.stack([r.pose for r in recs])
+        valid = np.fromiter((bool(r.pose_valid) for r in recs), bool, n)
+        idx = [rr.TimeColumn("tick", sequence=tick), rr.TimeColumn("sim_time", duration=t)]
+
+        def scalars(path, values):
+            rec.send_columns(path, idx, rr.Scalars.columns(scalars=np.asarray(values).reshape(n, -1)))
+
+        scalars(CPG_X, X)
+        scalars(CPG_Y, Y)
+        for i, limb in enumerate(nao.LIMBS):
+            self._strips(PHASE.format(limb=limb), idx, np.stack([X[:, i], Y[:, i]], axis=1))
+        for i, name in enumerate(nao.NAMES):
+            scalars(JOINT.format(joint=name), np.stack([QT[:, i], QM[:, i]], axis=1))
+        deg = np.degrees(IMU)
+        scalars(ROLL, deg[:, 0])
+        scalars(PITCH, deg[:, 1])
+        scalars(YAW, deg[:, 2])
+        self._strips(PITCH_ROLL, idx, deg[:, [1, 0]])
+        scalars(SPEED, [[r.speed_cmd, r.speed] for r in recs])
+        scalars(TURN, [[r.turn_cmd, r.turn] for r in recs])
+        scalars(JITTER, [r.jitter_us for r in recs])
+        scalars(COMPUTE, [r.compute_us for r in recs])
+        rec.send_columns(DROPS, [rr.TimeColumn("tick", sequence=tick[-1:]),
+                                 rr.TimeColumn("sim_time", duration=t[-1:])],
+                         rr.Scalars.columns(scalars=[float(self.drops)]))
+        self._send_pose(tick, t, P, IMU, valid)
+        if self._model is not None:
+            for i, name, joint in self._model.joints:
+                rec.send_columns(JOINT_TF.format(joint=name), idx,
+                                 joint.compute_transform_columns(QM[:, i], clamp=False))
+
+    def _strips(self, path: str, idx, pts: np.ndarray) -> None:
+        self._rec.send_columns(path, idx, self._rr.LineStrips2D.columns(
+            strips=_segments(self._prev.get(path), pts)))
+        self._prev[path] = pts[-1]
+
+    def _send_pose(self, tick: np.ndarray, t: np.ndarray, P: np.ndarray, IMU: np.ndarray,
+                   valid: np.ndarray) -> None:
+        """The model follows the measured pose; without one (a real NAO) it stays where it last
+        was, tilted by the IMU, so the 3D view still shows the attitude."""
+        rr, rec, n = self._rr, self._rec, len(P)
+        trans, quat = P[:, :3].copy(), P[:, 3:7].copy()
+        if not valid.all():
+            last = np.maximum.accumulate(np.where(valid, np.arange(n), -1))  # last valid row
+            trans[~valid] = np.where((last[~valid] >= 0)[:, None], P[np.maximum(last[~valid], 0), :3],
+                                     self._last_pos)
+            quat[~valid] = quat_from_rpy(IMU[~valid])
+        self._last_pos = trans[-1].copy()
+        root = self._model.root if self._model is not None else "torso"
+        rec.send_columns(POSE, [rr.TimeColumn("tick", sequence=tick), rr.TimeColumn("sim_time", duration=t)],
+                         rr.Transform3D.columns(translation=trans, quaternion=quat,
+                                                parent_frame=[WORLD_FRAME] * n, child_frame=[root] * n))
+        if valid.any():
+            rec.send_columns(TORSO, [rr.TimeColumn("tick", sequence=tick[valid]),
+                                     rr.TimeColumn("sim_time", duration=t[valid])],
+                             rr.Points3D.columns(positions=P[valid, :3]))
