@@ -122,6 +122,10 @@ class SimConfig(_Section):
     kd: float = Field(1.0, ge=0, le=10, description="PyBullet velocity gain")
     settle_s: float = Field(1.0, ge=0, le=30)
     seed: int = Field(0, ge=0)
+    solver_iterations: int = Field(20, ge=1, le=500, description="PyBullet constraint solver")
+    contact_stiffness: float = Field(3e4, gt=0, le=1e7, description="N/m, hand/knee pads")
+    contact_damping: float = Field(300.0, gt=0, le=1e5, description="N·s/m")
+    spawn_jitter: float = Field(0.01, ge=0, le=0.2, description="± rad on spawn joints, by seed")
 
 
 class NaoqiConfig(_Section):
