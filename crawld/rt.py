@@ -1,0 +1,101 @@
+"""Optional real-time set-up of the control thread, each step only when configured and only as
+far as the OS grants it, summed up in one log line. Nothing here raises on a refusal."""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import errno
+import gc
+import os
+
+_MCL_CURRENT = 1
+_MCL_FUTURE = 2
+
+
+def _why(err: OSError) -> str:
+    return errno.errorcode.get(err.errno, str(err.errno)) if err.errno else str(err)
+
+
+def _fifo(priority: int) -> str:
+    # pid 0 is the calling thread on Linux: only the loop thread becomes real-time.
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except OSError as e:
+        return f"SCHED_FIFO {priority} refused ({_why(e)})"
+    except AttributeError:
+        return f"SCHED_FIFO {priority} refused (not supported here)"
+    return f"SCHED_FIFO {priority} granted"
+
+
+def _pin(cpu: int) -> str:
+    try:
+        os.sched_setaffinity(0, {cpu})
+    except OSError as e:
+        return f"cpu {cpu} pin refused ({_why(e)})"
+    except AttributeError:
+        return f"cpu {cpu} pin refused (not supported here)"
+    return f"cpu {cpu} pinned"
+
+
+def _mlockall() -> str:
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)  # the process image: libc included
+        rc = libc.mlockall(_MCL_CURRENT | _MCL_FUTURE)
+    except (OSError, AttributeError):
+        return "mlockall refused (no libc)"
+    if rc != 0:
+        return f"mlockall refused ({errno.errorcode.get(ctypes.get_errno(), ctypes.get_errno())})"
+    return "mlockall granted"
+
+
+def realtime_setup(loop_cfg) -> str:
+    """Apply `loop_cfg` (a config.LoopConfig) to the calling thread/process; call it from the
+    loop thread. Returns one line, e.g. "realtime: SCHED_FIFO 50 granted, cpu 1 pinned,
+    mlockall refused (ENOMEM), gc frozen in the loop"."""
+    parts = []
+    parts.append(_fifo(loop_cfg.rt_priority) if loop_cfg.rt_priority > 0 else "SCHED_OTHER (rt_priority 0)")
+    if loop_cfg.cpu >= 0:
+        parts.append(_pin(loop_cfg.cpu))
+    if loop_cfg.mlockall:
+        parts.append(_mlockall())
+    parts.append("gc frozen in the loop" if loop_cfg.gc_freeze else "gc left on")
+    return "realtime: " + ", ".join(parts)
+
+
+class GcGuard:
+    """Handle of `gc_guard`: `collect()` runs a full collection at a moment the caller knows is
+    safe (a mode change, not a tick) and freezes the survivors again."""
+
+    def __init__(self, active: bool):
+        self.active = active
+        self.collections = 0
+
+    def collect(self) -> int:
+        if not self.active:
+            return 0
+        found = gc.collect()
+        gc.freeze()
+        self.collections += 1
+        return found
+
+
+@contextlib.contextmanager
+def gc_guard(enabled: bool = True):
+    """Keep the cyclic garbage collector out of the loop: collect once, move every live object
+    to the permanent generation (gc.freeze) and disable automatic collection until exit.
+    Reference counting still frees acyclic garbage; cycles wait for `guard.collect()`."""
+    guard = GcGuard(enabled)
+    if not enabled:
+        yield guard
+        return
+    was_enabled = gc.isenabled()
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    try:
+        yield guard
+    finally:
+        gc.unfreeze()
+        if was_enabled:
+            gc.enable()

@@ -1,0 +1,105 @@
+"""Real-time set-up of the loop thread (one honest log line, never a crash) and the GC guard.
+Scheduling changes run in child processes so this test process keeps its normal policy."""
+
+import gc
+import json
+import os
+import subprocess
+import sys
+import weakref
+
+import pytest
+
+from crawld.config import LoopConfig
+from crawld.rt import gc_guard, realtime_setup
+
+from .conftest import ROOT
+
+CHILD = """
+import json, os, resource, sys
+from crawld.config import LoopConfig
+from crawld.rt import realtime_setup
+cfg = LoopConfig(**json.loads(sys.argv[1]))
+if sys.argv[2] == "unprivileged":
+    resource.setrlimit(resource.RLIMIT_RTPRIO, (0, 0))
+    resource.setrlimit(resource.RLIMIT_MEMLOCK, (0, 0))
+    if os.geteuid() == 0:  # root keeps CAP_SYS_NICE: become nobody to lose it
+        os.setgroups([]); os.setgid(65534); os.setuid(65534)
+line = realtime_setup(cfg)
+print(json.dumps({"line": line, "policy": os.sched_getscheduler(0),
+                  "cpus": sorted(os.sched_getaffinity(0))}))
+"""
+
+
+def _child(cfg: dict, mode: str) -> dict:
+    r = subprocess.run([sys.executable, "-c", CHILD, json.dumps(cfg), mode], cwd=ROOT,
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def test_refusals_are_named_with_their_reason_in_one_line_and_nothing_raises():
+    out = _child({"rt_priority": 10, "cpu": 1023, "mlockall": True}, "unprivileged")
+    line = out["line"]
+    assert "\n" not in line and line.startswith("realtime: ")
+    assert "SCHED_FIFO 10 refused (EPERM)" in line
+    assert "cpu 1023 pin refused (EINVAL)" in line  # no such CPU on this machine
+    assert "mlockall refused (E" in line
+    assert out["policy"] == os.SCHED_OTHER
+
+
+def test_granted_fifo_and_pinning_apply_to_the_calling_thread():
+    if os.geteuid() != 0:
+        pytest.skip("needs root (or CAP_SYS_NICE) to be granted SCHED_FIFO")
+    out = _child({"rt_priority": 1, "cpu": 0}, "as-is")
+    if "refused" in out["line"]:
+        pytest.skip(f"this container refuses real-time scheduling even to root: {out['line']}")
+    assert "SCHED_FIFO 1 granted" in out["line"] and "cpu 0 pinned" in out["line"]
+    assert out["policy"] == os.SCHED_FIFO
+    assert out["cpus"] == [0]
+
+
+def test_nothing_configured_changes_nothing_and_says_so():
+    line = realtime_setup(LoopConfig(rt_priority=0, cpu=-1, mlockall=False, gc_freeze=False))
+    assert line == "realtime: SCHED_OTHER (rt_priority 0), gc left on"
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER
+
+
+class _Node:
+    pass
+
+
+def _cycle() -> weakref.ref:
+    a, b = _Node(), _Node()
+    a.other, b.other = b, a
+    return weakref.ref(a)
+
+
+def test_gc_guard_keeps_cycles_until_the_explicit_collect_then_restores_the_gc():
+    assert gc.isenabled()
+    with gc_guard(True) as guard:
+        assert not gc.isenabled() and gc.get_freeze_count() > 0
+        ref = _cycle()
+        junk = [[i] for i in range(50_000)]  # would trigger generation-0 collections
+        del junk
+        assert ref() is not None, "the cyclic GC ran inside the loop"
+        guard.collect()
+        assert ref() is None
+        assert not gc.isenabled()
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+
+
+def test_gc_guard_off_leaves_the_collector_alone():
+    with gc_guard(False) as guard:
+        assert gc.isenabled() and gc.get_freeze_count() == 0
+        assert guard.collect() == 0
+
+
+def test_gc_guard_leaves_a_disabled_collector_disabled():
+    gc.disable()
+    try:
+        with gc_guard(True):
+            pass
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
