@@ -107,7 +107,8 @@ class SimWorld:
                                     enableConeFriction=0, physicsClientId=c)
         plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=c)
         self.plane = p.createMultiBody(0, plane, physicsClientId=c)
-        self.body = p.loadURDF(robot.urdf_path(), flags=p.URDF_USE_INERTIA_FROM_FILE,
+        self.body = p.loadURDF(robot.urdf_path(),
+                               flags=p.URDF_USE_INERTIA_FROM_FILE | p.URDF_USE_IMPLICIT_CYLINDER,
                                physicsClientId=c)
         self._index_joints()
         sim = self.cfg.sim
@@ -255,6 +256,11 @@ class SimWorld:
     @property
     def sim_time(self) -> float:
         return self.steps * self.dt
+
+    @property
+    def client(self) -> int:
+        """PyBullet physics client id (for inspection in tests and benchmarks)."""
+        return self._cid
 
     def _base_state(self):
         """Torso frame (position, quaternion, rotation matrix), accelerometer velocity and

@@ -65,7 +65,7 @@ def test_imu_angles_are_the_torso_frame_read_from_the_joint_positions(world):
     """The torso's axes from its joints (hips → shoulders = z, right → left shoulder = y), not
     PyBullet's inertial frame, which is tilted a few degrees off it."""
     s = world.sensors()
-    c, body = world._cid, world.body
+    c, body = world.client, world.body
     names = [p.getJointInfo(body, j, physicsClientId=c)[1].decode() for j in range(24)]
     at = {n: np.array(p.getLinkState(body, j, computeForwardKinematics=True,
                                      physicsClientId=c)[4]) for j, n in enumerate(names)}
