@@ -25,7 +25,7 @@ class RobotConfig(_Section):
 
 
 class CpgConfig(_Section):
-    """Modified Hopf cells (eq 1–3) in the 4-cell network (eq 4–6)."""
+    """Modified Hopf cells (eq 1–3) in the 4-cell network (eq 4–6); see docs/cpg.md."""
 
     a: float = Field(2.0, gt=0, le=1000, description="eq 4: convergence rate of x")
     b: float = Field(5.0, gt=0, le=1000, description="eq 5: convergence rate of y")
@@ -33,7 +33,9 @@ class CpgConfig(_Section):
     mu: float = Field(1.0, gt=0, le=100, description="eq 4–5: amplitude squared (u)")
     omega_stance: float = Field(1.2 * PI, gt=0, le=200, description="eq 6: rad/s while y > 0")
     omega_swing: float = Field(2.4 * PI, gt=0, le=200, description="eq 6: rad/s while y < 0")
-    k: float = Field(1.0, ge=0, le=50, description="eq 5: coupling weight |k_ij|")
+    # 1.25, not 1: from 300 random starts k = 1 left one run 10.6° off the crawl after 3
+    # cycles; 1.25 keeps all within 1.2°. Larger k stops the network at lower speeds.
+    k: float = Field(1.25, ge=0, le=50, description="eq 5: coupling weight |k_ij|")
     dt: float = Field(0.001, gt=0, le=0.01, description="fixed integration step, s (RK4)")
     gait: Literal["crawl", "trot", "pace", "bound", "walk"] = "crawl"
 
@@ -43,6 +45,7 @@ class FeedbackConfig(_Section):
 
     fast: bool = Field(True, description="eq 7 fast transition (−sign(x)F on ẋ)")
     stop: bool = Field(True, description="eq 7 stop transition (ẏ cancelled)")
+    stop_x: bool = Field(True, description="stop transition also holds x (§II-C: no pitch)")
     F: float = Field(50.0, ge=0, le=1000, description="eq 7: fast-transition gain")
     measured: bool = Field(True, description="x for eq 7 from measured joint angles")
 
