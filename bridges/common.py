@@ -69,6 +69,7 @@ class BridgeServer:
         self.rejected = 0
         self.last_error = ""
         self.seq = 0
+        self._last_bytes = b""
         self._pub = control_publisher(session, self.keys["sensors"])
         self._sub = session.declare_subscriber(self.keys["command"], self._on_command)
         self._status = session.declare_queryable(self.keys["status"], self._on_status)
@@ -106,13 +107,18 @@ class BridgeServer:
             return self._command
 
     # --- sensors --------------------------------------------------------------------------
-    def publish(self, sensor: protocol.Sensor, new: bool = True) -> None:
-        """Stamp and publish a sample. new=False re-sends the last one (lockstep heartbeat)."""
-        if new:
-            self.seq += 1
-            sensor.seq = self.seq
-            sensor.stamp_ns = time.monotonic_ns()
-        self._pub.put(protocol.encode_sensor(sensor))
+    def publish(self, sensor: protocol.Sensor) -> None:
+        """Stamp (next seq, monotonic time) and publish a sample."""
+        self.seq += 1
+        sensor.seq = self.seq
+        sensor.stamp_ns = time.monotonic_ns()
+        self._last_bytes = protocol.encode_sensor(sensor)
+        self._pub.put(self._last_bytes)
+
+    def republish(self) -> None:
+        """Send the last sample again, same seq (lockstep heartbeat: alive, nothing new)."""
+        if self._last_bytes:
+            self._pub.put(self._last_bytes)
 
     # --- status and extra queryables -------------------------------------------------------
     def status(self) -> dict:

@@ -141,9 +141,7 @@ class SimBridge:
             now = time.monotonic()
             if cmd is None:
                 if now - last_sent > 0.1:  # heartbeat: the daemon sees we are alive
-                    s = self.world.sensors()
-                    s.ack = self._applied_seq
-                    self.server.publish(s)
+                    self.server.republish()
                     last_sent = now
                 continue
             self._take_command(cmd, now)

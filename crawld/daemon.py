@@ -49,7 +49,7 @@ class Daemon:
         self.lock = threading.Lock()
         self.keys, self.bkeys = daemon_keys(robot), protocol.keys(robot)
         self.telemetry = telemetry
-        self.ticker = ExternalTicker(cfg.loop.rate_hz) if lockstep else Ticker(
+        self.ticker = ExternalTicker(cfg.loop.rate_hz, None) if lockstep else Ticker(
             cfg.loop.rate_hz, cfg.loop.spin_us)
         self.notifier = Notifier()
         self.on_tick = []  # hooks f(daemon, sensor, q, stiffness) — `crawld sim` records here
@@ -59,6 +59,8 @@ class Daemon:
         self._bridge_alive = False
         self.sensors_refused = 0
         self.cmd_seq = 0
+        self._compute_ns = 0
+        self._mode_seen, self.mode_since = self.ctl.mode, time.monotonic()
         self.stop = threading.Event()
         self._pub = control_publisher(session, self.bkeys["command"])
         self._state_pub = session.declare_publisher(self.keys["state"])
@@ -99,10 +101,16 @@ class Daemon:
             value = commands.parse(field, raw, self.cfg.commands)
             with self.lock:
                 new = self.ctl.command(field, value)
+                self._note_mode()
         except commands.CommandError as e:
             log.info("refused %s: %s", field, e)
             return False, {"ok": False, "error": str(e)}
         return True, {"ok": True, **new}
+
+    def _note_mode(self) -> None:
+        """Remember when the mode last changed (CLOCK_MONOTONIC, reported in status)."""
+        if self.ctl.mode != self._mode_seen:
+            self._mode_seen, self.mode_since = self.ctl.mode, time.monotonic()
 
     def _cmd_put(self, field):
         def on_put(sample: zenoh.Sample) -> None:
@@ -119,6 +127,7 @@ class Daemon:
     def status(self) -> dict:
         with self.lock:
             snap = self.ctl.snapshot()
+            snap["mode_since"] = self.mode_since
         age = (time.monotonic() - self._sensor_at) * 1000 if self._sensor_at else None
         connected = self._sensor is not None and age is not None and (
             age <= self.cfg.daemon.bridge_timeout_ms)
@@ -127,7 +136,7 @@ class Daemon:
             **snap,
             "bridge": {"connected": connected, "age_ms": None if age is None else round(age, 1),
                        "alive": self._bridge_alive, "sensors_refused": self.sensors_refused},
-            "loop": self.ticker.stats.summary(),
+            "loop": self.ticker.summary(),
             "telemetry_drops": getattr(self.telemetry, "drops", 0),
         }
 
@@ -169,9 +178,11 @@ class Daemon:
                 with self.lock:
                     if self.ctl.last_sensor is not None:
                         self.ctl.sensor_lost()
+                        self._note_mode()
         else:
             with self.lock:
                 q, stiff = self.ctl.update(s, self.period)
+                self._note_mode()
             self.cmd_seq += 1
             self._pub.put(protocol.encode_command(protocol.Command(
                 seq=self.cmd_seq, stamp_ns=time.monotonic_ns(), ack=s.seq, q=q, stiffness=stiff)))
@@ -179,19 +190,20 @@ class Daemon:
                 hook(self, s, q, stiff)
             if self.telemetry is not None:
                 self._log_telemetry(s, q)
-        self.ticker.stats.record_compute(time.perf_counter_ns() - t0)
+        self._compute_ns = time.perf_counter_ns() - t0
+        self.ticker.compute(self._compute_ns)
         self.notifier.watchdog_tick(time.monotonic_ns())
 
     def _log_telemetry(self, s: protocol.Sensor, q: np.ndarray) -> None:
         from crawld.telemetry import TickRecord
 
-        c = self.ctl
-        stats = self.ticker.stats
+        c, tk = self.ctl, self.ticker
+        jitter = (tk.wake_ns - tk.deadline_ns) / 1000.0 if isinstance(tk, Ticker) else 0.0
         self.telemetry.log(TickRecord(
             tick=self.ticker.ticks, t=s.sim_time, x=c.cpg.x.copy(), y=c.cpg.y.copy(),
             q_target=q.copy(), q_meas=s.q, imu=s.imu_angle, pose=s.pose, pose_valid=s.pose_valid,
             speed_cmd=c.speed_cmd, turn_cmd=c.turn_cmd, speed=c.speed, turn=c.turn,
-            jitter_us=stats.last_jitter_us(), compute_us=stats.last_compute_us(), mode=c.mode))
+            jitter_us=jitter, compute_us=self._compute_ns / 1000.0, mode=c.mode))
 
     def run(self, until=None) -> None:
         """Tick until stop is set (or until(daemon) returns True)."""

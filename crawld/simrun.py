@@ -50,7 +50,16 @@ def spawn_bridge(args, robot: str, listen: str, connect: str, lockstep: bool,
         cmd += ["--set", s]
     if seed is not None:
         cmd += ["--seed", str(seed)]
-    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL)
+    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stdin=subprocess.DEVNULL,
+                            preexec_fn=_die_with_parent)
+
+
+def _die_with_parent() -> None:
+    """In the child: get SIGTERM if `crawld sim` dies, so no orphan bridge is left behind."""
+    import ctypes
+    import signal
+
+    ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
 
 
 def run_sim(args, cfg: Config) -> dict:
@@ -59,41 +68,46 @@ def run_sim(args, cfg: Config) -> dict:
     d_ep, b_ep = f"tcp/127.0.0.1:{p_daemon}", f"tcp/127.0.0.1:{p_bridge}"
     seed = args.seed if args.seed is not None else cfg.sim.seed
     lockstep = not args.realtime
-    bridge = spawn_bridge(args, robot, b_ep, d_ep, lockstep, seed)
-    session = open_session([d_ep], [b_ep])
     telemetry = None
     spec = args.rerun or cfg.telemetry.rerun
     if spec and spec != "off":
         from crawld.telemetry import Telemetry
 
-        telemetry = Telemetry(spec, cfg.telemetry, robot)
+        telemetry = Telemetry(spec, cfg.telemetry, robot)  # bad spec: ValueError before spawning
         if telemetry.url:
             print(f"rerun: {telemetry.url}", flush=True)
-    d = Daemon(cfg, session, robot, lockstep=lockstep, telemetry=telemetry,
-               rng=np.random.default_rng(seed))
-    n_ticks = int(round(args.seconds * cfg.loop.rate_hz))
-    rec = Recorder(n_ticks)
-    d.on_tick.append(rec)
+    bridge = spawn_bridge(args, robot, b_ep, d_ep, lockstep, seed)
+    session = open_session([d_ep], [b_ep])
+    d = None
     try:
-        deadline = time.monotonic() + 60
-        while d._sensor is None:  # first sample: the bridge is up and settled
-            if bridge.poll() is not None or time.monotonic() > deadline:
-                raise RuntimeError("sim bridge did not come up")
-            with d._cond:
-                d._cond.wait(0.05)
-        for field, value in (("speed", args.speed), ("turn", args.turn), ("gait", args.gait)):
-            if value is not None:
-                ok, reply = d.handle(field, str(value).encode())
-                if not ok:
-                    raise ValueError(reply["error"])
-        ok, reply = d.handle("mode", b"start")
-        if not ok:
-            raise RuntimeError(reply["error"])
+        d = Daemon(cfg, session, robot, lockstep=lockstep, telemetry=telemetry,
+                   rng=np.random.default_rng(seed))
+        n_ticks = int(round(args.seconds * cfg.loop.rate_hz))
+        rec = Recorder(n_ticks)
+        d.on_tick.append(rec)
+        refused: list[str] = []
+
+        def starter(dd: Daemon, *_):  # on the first tick: the controller has a sample now
+            dd.on_tick.remove(starter)
+            for field, value in (("speed", args.speed), ("turn", args.turn),
+                                 ("gait", args.gait), ("mode", "start")):
+                if value is not None:
+                    ok, reply = dd.handle(field, str(value).encode())
+                    if not ok:
+                        refused.append(reply["error"])
+                        return
+
+        d.on_tick.append(starter)
         wall0 = time.perf_counter()
-        d.run(until=lambda dd: rec.i >= n_ticks or bridge.poll() is not None)
+        d.run(until=lambda dd: rec.i >= n_ticks or refused or bridge.poll() is not None)
         wall = time.perf_counter() - wall0
+        if refused:
+            raise ValueError(refused[0])
     finally:
-        d.close()
+        if d is not None:
+            d.close()
+        elif telemetry is not None:
+            telemetry.close()
         bridge.terminate()
         try:
             bridge.wait(10)
@@ -107,7 +121,7 @@ def run_sim(args, cfg: Config) -> dict:
     out.update(summary.summarize(rec.t[:i], rec.pose[:i], rec.roll[:i], rec.y[:i]))
     out["fell"] = bool(rec.fell)
     out["realtime_factor"] = round(out["sim_seconds"] / wall, 3) if wall > 0 else None
-    out["loop"] = d.ticker.stats.summary()
+    out["loop"] = d.ticker.summary()
     out["seed"] = seed
     return out
 

@@ -1,0 +1,131 @@
+"""The daemon as users run it: `crawld bridge sim --realtime`, `crawld run` and `crawld ctl` as
+separate processes over real zenoh on loopback."""
+
+import json
+import os
+import signal
+import time
+
+import pytest
+
+from crawld.zsession import open_session
+
+from .conftest import endpoint, run_cli, wait_for
+
+ROBOT = "e2e"
+
+
+def ctl(d_ep, *args, timeout=2.0):
+    return run_cli("ctl", "--robot", ROBOT, "--connect", d_ep, "--timeout", str(timeout), *args)
+
+
+def status(d_ep) -> dict:
+    r = ctl(d_ep, "status", "--json")
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+@pytest.fixture
+def stack(procs):
+    d_ep, b_ep = endpoint(), endpoint()
+    bridge = procs("bridge", "sim", "--realtime", "--robot", ROBOT, "--listen", b_ep,
+                   "--connect", d_ep)
+    daemon = procs("run", "--bridge", "sim", "--robot", ROBOT, "--listen", d_ep, "--connect", b_ep)
+    wait_for(lambda: ctl(d_ep, "status", "--json").returncode == 0
+             and status(d_ep)["bridge"]["connected"], timeout=60, every=0.2,
+             what="daemon with a connected bridge")
+    return {"d_ep": d_ep, "b_ep": b_ep, "bridge": bridge, "daemon": daemon, "procs": procs}
+
+
+def test_start_crawls_and_speed_turn_show_in_status_and_bad_commands_change_nothing(stack):
+    d = stack["d_ep"]
+    assert ctl(d, "start").returncode == 0
+    wait_for(lambda: status(d)["mode"] == "crawling", timeout=20, every=0.2, what="crawling")
+    assert ctl(d, "speed", "1.5").returncode == 0
+    assert ctl(d, "turn", "-0.5").returncode == 0
+    st = status(d)
+    assert (st["speed"], st["turn"], st["gait"]) == (1.5, -0.5, "crawl")
+    for args, field in [(("speed", "-1"), "speed"), (("speed", "nan"), "speed"),
+                        (("speed", "abc"), "speed"), (("turn", "2"), "turn"),
+                        (("gait", "moonwalk"), "gait"), (("mode", "explode"), "mode")]:
+        r = ctl(d, *args)
+        assert r.returncode == 1, args
+        assert field in r.stderr and ("[" in r.stderr or "one of" in r.stderr), r.stderr
+        now = status(d)
+        assert (now["speed"], now["turn"], now["gait"], now["mode"]) == (1.5, -0.5, "crawl",
+                                                                        "crawling")
+    # garbage bytes, put and queried, on every cmd key
+    s = open_session([], [d])
+    try:
+        for key in ("speed", "turn", "gait", "mode"):
+            for junk in (b"", b"\xff\xfe\xfd", b"\x00" * 64, b'{"value": null}', b"1e999"):
+                s.put(f"crawl/{ROBOT}/cmd/{key}", junk)
+                replies = list(s.get(f"crawl/{ROBOT}/cmd/{key}", payload=junk, timeout=2.0))
+                assert len(replies) == 1 and replies[0].err is not None, (key, junk)
+    finally:
+        s.close()
+    assert stack["daemon"].p.poll() is None
+    now = status(d)
+    assert (now["speed"], now["turn"], now["gait"], now["mode"]) == (1.5, -0.5, "crawl", "crawling")
+
+
+def test_bridge_killed_faults_quickly_and_a_restarted_bridge_crawls_again(stack):
+    d = stack["d_ep"]
+    assert ctl(d, "start").returncode == 0
+    wait_for(lambda: status(d)["mode"] == "crawling", timeout=20, every=0.2, what="crawling")
+    killed_at = time.monotonic()
+    stack["bridge"].kill()
+    st = wait_for(lambda: (lambda s: s if s["mode"] == "fault" else None)(status(d)),
+                  timeout=5, every=0.02, what="fault")
+    assert st["fault"] == "bridge lost" and not st["bridge"]["connected"]
+    detected = st["mode_since"] - killed_at
+    print(f"bridge loss detected {detected * 1000:.0f} ms after SIGKILL")
+    assert detected <= 0.2
+    assert stack["daemon"].p.poll() is None
+    stack["procs"]("bridge", "sim", "--realtime", "--robot", ROBOT, "--listen", stack["b_ep"],
+                   "--connect", d)
+    wait_for(lambda: status(d)["bridge"]["connected"], timeout=60, every=0.2, what="reconnect")
+    assert ctl(d, "start").returncode == 0
+    wait_for(lambda: status(d)["mode"] == "crawling", timeout=20, every=0.2, what="crawling again")
+
+
+def test_sigterm_rests_then_exits_zero_within_5_s(stack):
+    d = stack["d_ep"]
+    assert ctl(d, "start").returncode == 0
+    wait_for(lambda: status(d)["mode"] == "crawling", timeout=20, every=0.2, what="crawling")
+    s = open_session([], [d])
+    modes = []
+    sub = s.declare_subscriber(f"crawl/{ROBOT}/state",
+                               lambda smp: modes.append(json.loads(smp.payload.to_string())["mode"]))
+    try:
+        wait_for(lambda: modes, what="state publication")
+        t0 = time.monotonic()
+        stack["daemon"].p.send_signal(signal.SIGTERM)
+        rc = stack["daemon"].p.wait(10)
+        assert rc == 0 and time.monotonic() - t0 <= 5.0
+        assert "resting" in modes
+    finally:
+        sub.undeclare()
+        s.close()
+
+
+def test_ctl_without_a_daemon_exits_2():
+    r = run_cli("ctl", "--robot", "nobody", "--connect", endpoint(), "--timeout", "0.5", "status")
+    assert r.returncode == 2 and "no daemon answered" in r.stderr
+
+
+def test_sim_summary_has_every_design_field_and_one_tick_per_period():
+    r = run_cli("sim", "--seconds", "20", "--json", "--seed", "1", timeout=600)
+    assert r.returncode == 0, r.stderr
+    res = json.loads(r.stdout.strip().splitlines()[-1])
+    for k in ("sim_seconds", "distance_m", "lateral_m", "speed_mps", "steady_speed_mps",
+              "heading_change_deg", "fell", "max_roll_deg", "phase_lags_deg", "realtime_factor",
+              "loop"):
+        assert k in res, k
+    assert set(res["phase_lags_deg"]) == {"RArm", "LLeg", "RLeg"}
+    lp = res["loop"]
+    for k in ("rate_hz", "ticks", "overruns", "jitter_us", "compute_us"):
+        assert k in lp
+    for k in ("p50", "p99", "max"):
+        assert k in lp["jitter_us"] and k in lp["compute_us"]
+    assert lp["ticks"] == round(lp["rate_hz"] * res["sim_seconds"])
