@@ -69,7 +69,8 @@ def _region(link: str, side: str) -> str:
 def _check_vector(name: str, v, lo: float | None = None, hi: float | None = None) -> np.ndarray:
     a = np.asarray(v, dtype=float)
     if a.shape != (robot.N_JOINTS,):
-        raise ValueError(f"{name}: expected {robot.N_JOINTS} values in Body order, got shape {a.shape}")
+        raise ValueError(f"{name}: expected {robot.N_JOINTS} values in Body order, "
+                         f"got shape {a.shape}")
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name}: NaN or inf")
     if lo is not None and (np.any(a < lo) or np.any(a > hi)):
