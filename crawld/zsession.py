@@ -18,8 +18,11 @@ def open_session(listen: list[str] = (), connect: list[str] = (), config_file: s
         conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
     if connect:
         conf.insert_json5("connect/endpoints", json.dumps(list(connect)))
-        conf.insert_json5("connect/timeout_ms", "0")
+        # Peers keep retrying in the background (open() does not wait); retry quickly so a
+        # restarted daemon or bridge is found again within ~1 s.
         conf.insert_json5("connect/exit_on_failure", "false")
+        conf.insert_json5("connect/retry", '{"period_init_ms": 100, "period_max_ms": 1000, '
+                                           '"period_increase_factor": 2}')
     return zenoh.open(conf)
 
 
