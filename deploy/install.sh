@@ -1,0 +1,218 @@
+#!/usr/bin/env bash
+# Install crawld as systemd services on the robot host (docs/deploy.md).
+#
+#   deploy/install.sh [--prefix P] [--destdir D] [--no-venv] [--no-user] [--python PY]
+#                     [--pip-args "ARGS"] [--uninstall]
+#
+# Lays out (P = --prefix, default empty, i.e. /):
+#   P/opt/crawld/venv              Python venv with crawld[naoqi] (skipped with --no-venv)
+#   P/opt/crawld/bin/crawld-router the zenoh router of crawld-router.service
+#   P/opt/crawld/share/doc/        deploy.md
+#   P/opt/crawld/MANIFEST          sha256 of every installed file (what --uninstall removes)
+#   P/etc/crawld/crawld.toml       daemon and bridge config
+#   P/etc/crawld/zenoh/            router/daemon/bridge/operator json5, users.txt, secrets.env
+#   P/etc/systemd/system/          crawld.service, crawld-bridge@.service, crawld-router.service
+# Paths inside the installed files name P; DESTDIR (or --destdir) only stages them elsewhere
+# (packaging). Idempotent: files are written only when their content differs, so a second run
+# changes nothing. Config files an admin edited are kept (the new version goes beside as .new).
+set -euo pipefail
+
+SRC=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+PREFIX=""
+DESTDIR=${DESTDIR:-}
+WITH_VENV=1
+WITH_USER=1
+PYTHON=python3
+PIP_ARGS=""
+UNINSTALL=0
+SERVICE_USER=crawld
+
+usage() { sed -n '2,4p' "$0" | sed 's/^# \{0,1\}//'; }
+die() { echo "install.sh: $*" >&2; exit 1; }
+say() { echo "install.sh: $*"; }
+
+while [[ $# -gt 0 ]]; do
+    case $1 in
+        --prefix) PREFIX=${2:?--prefix needs a directory}; shift 2 ;;
+        --prefix=*) PREFIX=${1#*=}; shift ;;
+        --destdir) DESTDIR=${2:?--destdir needs a directory}; shift 2 ;;
+        --destdir=*) DESTDIR=${1#*=}; shift ;;
+        --no-venv) WITH_VENV=0; shift ;;
+        --no-user) WITH_USER=0; shift ;;
+        --python) PYTHON=${2:?--python needs an interpreter}; shift 2 ;;
+        --pip-args) PIP_ARGS=${2?--pip-args needs a value}; shift 2 ;;
+        --uninstall) UNINSTALL=1; shift ;;
+        -h|--help) usage; exit 0 ;;
+        *) usage >&2; die "unknown option $1" ;;
+    esac
+done
+PREFIX=${PREFIX%/}
+DESTDIR=${DESTDIR%/}
+[[ -z $PREFIX || $PREFIX == /* ]] || die "--prefix $PREFIX: must be an absolute path"
+[[ -z $DESTDIR || $DESTDIR == /* ]] || die "DESTDIR $DESTDIR: must be an absolute path"
+
+ROOT="$DESTDIR$PREFIX"          # where files are written
+OPT="$PREFIX/opt/crawld"        # the paths the installed files name
+ETC="$PREFIX/etc/crawld"
+UNITDIR="$PREFIX/etc/systemd/system"
+MANIFEST="$DESTDIR$OPT/MANIFEST"
+UNITS=(crawld.service crawld-bridge@.service crawld-router.service)
+HOST=0      # not staging into a DESTDIR: the service user and file groups are real
+[[ -z $DESTDIR ]] && HOST=1
+SYSTEMD=0   # units land in the running system's /etc/systemd/system: systemctl applies
+[[ $HOST == 1 && -z $PREFIX && -d /run/systemd/system ]] && SYSTEMD=1
+
+sha() { sha256sum "$1" | cut -d' ' -f1; }
+rel() { echo "${1#"$ROOT"/}"; }
+
+# ---------------------------------------------------------------- uninstall
+if [[ $UNINSTALL == 1 ]]; then
+    [[ -f $MANIFEST ]] || { say "nothing installed under ${ROOT:-/} (no $MANIFEST)"; exit 0; }
+    if [[ $SYSTEMD == 1 ]]; then
+        systemctl disable --now crawld.service crawld-router.service || true
+        systemctl stop 'crawld-bridge@*.service' || true
+    fi
+    while read -r sum path; do
+        f="$ROOT/$path"
+        [[ -e $f ]] || continue
+        if [[ $(sha "$f") == "$sum" ]]; then
+            rm -f "$f"
+        else
+            say "kept $f (changed since install)"
+        fi
+    done < "$MANIFEST"
+    rm -rf "$DESTDIR$OPT/venv"
+    rm -f "$MANIFEST"
+    for d in "$DESTDIR$OPT/share/doc" "$DESTDIR$OPT/share" "$DESTDIR$OPT/bin" "$DESTDIR$OPT" \
+             "$DESTDIR$ETC/zenoh" "$DESTDIR$ETC"; do
+        [[ -d $d ]] && rmdir --ignore-fail-on-non-empty "$d"
+    done
+    [[ $SYSTEMD == 1 ]] && systemctl daemon-reload
+    say "uninstalled from ${ROOT:-/} (user $SERVICE_USER and /var/lib/crawld are left in place)"
+    exit 0
+fi
+
+# ---------------------------------------------------------------- install
+STAGE=$(mktemp -d)
+trap 'rm -rf "$STAGE"' EXIT
+CHANGED=()
+declare -A OLD_SUM=()
+if [[ -f $MANIFEST ]]; then
+    while read -r sum path; do OLD_SUM[$path]=$sum; done < "$MANIFEST"
+fi
+: > "$STAGE/MANIFEST"
+
+# put SRC DEST MODE [config]: write DEST only if missing or different. A config file that was
+# edited since we installed it is kept; ours goes beside it as DEST.new.
+put() {
+    local src=$1 dest=$2 mode=$3 kind=${4:-file} r
+    r=$(rel "$dest")
+    mkdir -p "$(dirname "$dest")"
+    if [[ -e $dest ]] && cmp -s "$src" "$dest"; then
+        if [[ $(stat -c %a "$dest") != "$mode" ]]; then chmod "$mode" "$dest"; CHANGED+=("$r"); fi
+    elif [[ -e $dest && $kind == config && $(sha "$dest") != "${OLD_SUM[$r]:-}" ]]; then
+        put "$src" "$dest.new" "$mode"
+        say "kept $dest (edited locally); the shipped version is $dest.new"
+    else
+        install -m "$mode" "$src" "$dest"
+        CHANGED+=("$r")
+    fi
+    echo "$(sha "$src") $r" >> "$STAGE/MANIFEST"
+}
+
+# Paths in the shipped files name /opt/crawld and /etc/crawld; a prefix install renames them.
+relocate() {
+    if [[ -n $PREFIX ]]; then
+        sed -e "s#/opt/crawld#$OPT#g" -e "s#/etc/crawld#$ETC#g" "$1"
+    else
+        cat "$1"
+    fi
+}
+
+if [[ $WITH_USER == 1 && $HOST == 1 ]] && ! getent passwd "$SERVICE_USER" > /dev/null; then
+    useradd --system --user-group --home-dir /var/lib/crawld --no-create-home \
+        --shell /usr/sbin/nologin "$SERVICE_USER"
+    say "created system user $SERVICE_USER"
+    CHANGED+=("user $SERVICE_USER")
+fi
+
+# Zenoh passwords: generated once, kept across runs (so the second run renders the same files).
+SECRETS="$DESTDIR$ETC/zenoh/secrets.env"
+if [[ ! -f $SECRETS ]]; then
+    mkdir -p "$(dirname "$SECRETS")"
+    umask 077
+    {
+        echo "# zenoh usrpwd passwords of this crawld install (generated by install.sh)"
+        for who in OPERATOR DAEMON BRIDGE; do
+            echo "${who}_PASSWORD=$(head -c 24 /dev/urandom | base64 | tr -d '+/=')"
+        done
+    } > "$SECRETS"
+    umask 022
+    CHANGED+=("$(rel "$SECRETS")")
+fi
+# shellcheck disable=SC1090
+source "$SECRETS"
+echo "$(sha "$SECRETS") $(rel "$SECRETS")" >> "$STAGE/MANIFEST"
+
+render_zenoh() {
+    relocate "$1" | sed -e "s#@OPERATOR_PASSWORD@#$OPERATOR_PASSWORD#g" \
+        -e "s#@DAEMON_PASSWORD@#$DAEMON_PASSWORD#g" -e "s#@BRIDGE_PASSWORD@#$BRIDGE_PASSWORD#g"
+}
+for f in router daemon bridge operator; do
+    render_zenoh "$SRC/config/zenoh/$f.json5" > "$STAGE/$f.json5"
+done
+printf 'operator:%s\ndaemon:%s\nbridge:%s\n' \
+    "$OPERATOR_PASSWORD" "$DAEMON_PASSWORD" "$BRIDGE_PASSWORD" > "$STAGE/users.txt"
+relocate "$SRC/deploy/crawld.toml" > "$STAGE/crawld.toml"
+sed -e "1s#.*#\#!$OPT/venv/bin/python#" "$SRC/deploy/crawld-router" > "$STAGE/crawld-router"
+for u in "${UNITS[@]}"; do relocate "$SRC/deploy/systemd/$u" > "$STAGE/$u"; done
+
+put "$STAGE/crawld.toml" "$DESTDIR$ETC/crawld.toml" 644 config
+put "$STAGE/router.json5" "$DESTDIR$ETC/zenoh/router.json5" 644 config
+put "$STAGE/daemon.json5" "$DESTDIR$ETC/zenoh/daemon.json5" 640 config
+put "$STAGE/bridge.json5" "$DESTDIR$ETC/zenoh/bridge.json5" 640 config
+put "$STAGE/operator.json5" "$DESTDIR$ETC/zenoh/operator.json5" 600 config
+put "$STAGE/users.txt" "$DESTDIR$ETC/zenoh/users.txt" 640
+put "$STAGE/crawld-router" "$DESTDIR$OPT/bin/crawld-router" 755
+put "$SRC/docs/deploy.md" "$DESTDIR$OPT/share/doc/deploy.md" 644
+for u in "${UNITS[@]}"; do put "$STAGE/$u" "$DESTDIR$UNITDIR/$u" 644; done
+
+# The service user reads the credentials it needs; nobody else does.
+if [[ $HOST == 1 ]] && getent group "$SERVICE_USER" > /dev/null; then
+    for f in daemon.json5 bridge.json5 users.txt; do
+        p="$ROOT/etc/crawld/zenoh/$f"
+        [[ $(stat -c %G "$p") == "$SERVICE_USER" ]] || { chgrp "$SERVICE_USER" "$p"; CHANGED+=("$p group"); }
+    done
+fi
+
+if [[ $WITH_VENV == 1 ]]; then
+    VENV="$DESTDIR$OPT/venv"
+    if [[ ! -x $VENV/bin/python ]]; then
+        "$PYTHON" -m venv "$VENV"
+        CHANGED+=("$(rel "$VENV")")
+    fi
+    # Reinstall only when the source changed.
+    src_sum=$(cd "$SRC" && find pyproject.toml crawld bridges -type f \
+        ! -path '*/__pycache__/*' ! -name '*.pyc' -print0 | sort -z | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)
+    if [[ $(cat "$VENV/.crawld-source" 2>/dev/null) != "$src_sum" ]]; then
+        # shellcheck disable=SC2086
+        "$VENV/bin/python" -m pip install --quiet $PIP_ARGS "$SRC[naoqi]"
+        echo "$src_sum" > "$VENV/.crawld-source"
+        CHANGED+=("$(rel "$VENV") (crawld from $SRC)")
+    fi
+fi
+
+sort -k2 "$STAGE/MANIFEST" > "$STAGE/MANIFEST.sorted"
+if ! cmp -s "$STAGE/MANIFEST.sorted" "$MANIFEST"; then
+    install -D -m 644 "$STAGE/MANIFEST.sorted" "$MANIFEST"
+fi
+
+if [[ ${#CHANGED[@]} -eq 0 ]]; then
+    say "up to date under ${ROOT:-/}: nothing changed"
+    exit 0
+fi
+printf 'install.sh: changed %s\n' "${CHANGED[@]}"
+if [[ $SYSTEMD == 1 ]]; then
+    systemctl daemon-reload
+    say "enable with: systemctl enable --now crawld-router.service crawld.service crawld-bridge@naoqi.service"
+fi

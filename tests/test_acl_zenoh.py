@@ -1,0 +1,292 @@
+"""Zenoh authentication and access control of a crawld install: the shipped configs as
+deploy/install.sh renders them, a real crawld-router process, real client sessions.
+
+Negative checks ("this put has no effect") use an ordering barrier instead of a sleep: a later
+allowed message from the same session travels the same router link at the same priority, so
+once it has arrived the refused one would have arrived before it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+import zenoh
+
+from crawld.zsession import free_port, reply_json
+
+from .conftest import ROOT, wait_for
+
+INSTALL = os.path.join(ROOT, "deploy", "install.sh")
+ROBOT = "nao"
+CMD = f"crawl/{ROBOT}/cmd/speed"
+
+
+def _install(prefix: Path) -> SimpleNamespace:
+    subprocess.run(["bash", INSTALL, "--prefix", str(prefix), "--no-venv", "--no-user"],
+                   check=True, capture_output=True, text=True)
+    zdir = prefix / "etc/crawld/zenoh"
+    port = free_port()
+    for f in zdir.glob("*.json5"):
+        text = f.read_text()
+        for ep in ("tcp/0.0.0.0:7447", "tcp/127.0.0.1:7447", "tcp/robot-host:7447"):
+            text = text.replace(ep, f"tcp/127.0.0.1:{port}")
+        f.write_text(text)
+    secrets = dict(line.split("=", 1) for line in (zdir / "secrets.env").read_text().splitlines()
+                   if "=" in line and not line.startswith("#"))
+    return SimpleNamespace(prefix=prefix, zdir=zdir, port=port, secrets=secrets)
+
+
+class Router:
+    """The installed crawld-router run as a process, with a real NOTIFY_SOCKET."""
+
+    def __init__(self, inst: SimpleNamespace, tag: str):
+        self.notify_path = str(inst.prefix / f"notify-{tag}.sock")
+        self.notify = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+        self.notify.bind(self.notify_path)
+        self.p = subprocess.Popen(
+            [sys.executable, str(inst.prefix / "opt/crawld/bin/crawld-router"),
+             "--config", str(inst.zdir / "router.json5")],
+            cwd=ROOT, env={**os.environ, "NOTIFY_SOCKET": self.notify_path},
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+
+    def expect(self, message: bytes, timeout: float = 20.0) -> None:
+        deadline = time.monotonic() + timeout
+        seen = []
+        while time.monotonic() < deadline:
+            if self.p.poll() is not None and message != b"STOPPING=1":
+                raise AssertionError(f"router exited {self.p.returncode}: {self.p.stdout.read()}")
+            self.notify.settimeout(0.2)
+            try:
+                msg = self.notify.recv(4096)
+            except TimeoutError:
+                continue
+            seen.append(msg)
+            if msg == message:
+                return
+        raise AssertionError(f"no {message!r} from the router within {timeout} s, got {seen}")
+
+    def stop(self) -> int:
+        if self.p.poll() is None:
+            self.p.send_signal(signal.SIGTERM)
+            try:
+                self.p.wait(10)
+            except subprocess.TimeoutExpired:
+                self.p.kill()
+                self.p.wait()
+        self.notify.close()
+        return self.p.returncode
+
+
+@pytest.fixture(scope="module")
+def inst(tmp_path_factory):
+    return _install(tmp_path_factory.mktemp("acl"))
+
+
+@pytest.fixture(scope="module")
+def router(inst):
+    r = Router(inst, "module")
+    try:
+        r.expect(b"READY=1")
+        yield r
+    finally:
+        r.stop()
+
+
+def _open(inst, name: str, edit=None) -> zenoh.Session:
+    text = (inst.zdir / name).read_text()
+    if edit:
+        text = edit(text)
+    return zenoh.open(zenoh.Config.from_json5(text))
+
+
+class FakeDaemon:
+    """What the daemon declares, from a session opened with the shipped daemon.json5."""
+
+    def __init__(self, session: zenoh.Session):
+        self.s = session
+        self.puts: list[str] = []
+        self.queries: list[str] = []
+        self.sensors: list[str] = []
+
+        def on_query(q: zenoh.Query):
+            raw = q.payload.to_string() if q.payload is not None else ""
+            self.queries.append(raw)
+            if raw == "nan":
+                reply_json(q, {"ok": False, "error": "speed = nan: must be in [0, 2]"}, ok=False)
+            else:
+                reply_json(q, {"ok": True, "speed": float(raw)})
+
+        self.ents = [
+            session.declare_subscriber(CMD, lambda s: self.puts.append(s.payload.to_string())),
+            session.declare_queryable(CMD, on_query),
+            session.declare_queryable(f"crawl/{ROBOT}/status",
+                                      lambda q: reply_json(q, {"robot": ROBOT, "mode": "idle"})),
+            session.declare_subscriber(f"crawl/{ROBOT}/bridge/sensors",
+                                       lambda s: self.sensors.append(s.payload.to_string())),
+            session.liveliness().declare_token(f"crawl/{ROBOT}/alive/daemon"),
+        ]
+
+
+@pytest.fixture(scope="module")
+def daemon(inst, router):
+    s = _open(inst, "daemon.json5")
+    d = FakeDaemon(s)
+    yield d
+    s.close()
+
+
+@pytest.fixture(scope="module")
+def operator(inst, router, daemon):
+    s = _open(inst, "operator.json5")
+    # Declarations propagate asynchronously: commanding works once a query finds the daemon.
+    wait_for(lambda: _replies(s, CMD, "1.0"), timeout=10, every=0.05, what="operator → daemon")
+    yield s
+    s.close()
+
+
+class FakeBridge:
+    """What the sim bridge declares, from a session opened with the shipped bridge.json5."""
+
+    def __init__(self, session: zenoh.Session):
+        self.s = session
+        self.pushes: list[str] = []
+
+        def on_push(q: zenoh.Query):
+            self.pushes.append(q.payload.to_string() if q.payload is not None else "")
+            reply_json(q, {"ok": True})
+
+        self.ents = [
+            session.declare_queryable(f"crawl/{ROBOT}/bridge/status",
+                                      lambda q: reply_json(q, {"backend": "sim"})),
+            session.declare_queryable(f"crawl/{ROBOT}/bridge/sim/push", on_push),
+            session.liveliness().declare_token(f"crawl/{ROBOT}/alive/bridge"),
+        ]
+
+
+@pytest.fixture(scope="module")
+def bridge(inst, router, daemon):
+    s = _open(inst, "bridge.json5")
+    yield FakeBridge(s)
+    s.close()
+
+
+def _replies(session, key, payload=None, timeout=2.0) -> list:
+    return list(session.get(key, payload=payload, timeout=timeout))
+
+
+def test_operator_put_on_cmd_reaches_the_daemon(operator, daemon):
+    operator.put(CMD, "1.5")
+    wait_for(lambda: "1.5" in daemon.puts, timeout=5, what="the operator's put at the daemon")
+
+
+def test_operator_query_on_cmd_gets_the_daemons_ok_and_err_replies(operator, daemon):
+    ok = _replies(operator, CMD, "1.25")
+    assert len(ok) == 1 and ok[0].ok is not None
+    assert json.loads(ok[0].ok.payload.to_string()) == {"ok": True, "speed": 1.25}
+    err = _replies(operator, CMD, "nan")
+    assert len(err) == 1 and err[0].err is not None, "a refusal must reach the operator"
+    assert "speed" in json.loads(err[0].err.payload.to_string())["error"]
+
+
+def test_operator_reads_status_state_bridge_status_and_liveliness(operator, daemon, bridge):
+    st = _replies(operator, f"crawl/{ROBOT}/status")
+    assert [json.loads(r.ok.payload.to_string())["robot"] for r in st] == [ROBOT]
+    got = []
+    sub = operator.declare_subscriber(f"crawl/{ROBOT}/state", lambda s: got.append(s.payload.to_string()))
+    try:
+        def published():
+            daemon.s.put(f"crawl/{ROBOT}/state", '{"mode": "idle"}')
+            return got
+        wait_for(published, timeout=10, every=0.05, what="state at the operator")
+    finally:
+        sub.undeclare()
+    bst = _replies(operator, f"crawl/{ROBOT}/bridge/status")
+    assert [json.loads(r.ok.payload.to_string()) for r in bst] == [{"backend": "sim"}]
+
+    def alive(session):  # distinct tokens (the daemon may also hear its own via the router)
+        return sorted({str(r.ok.key_expr) for r in
+                       session.liveliness().get(f"crawl/{ROBOT}/alive/**", timeout=2)})
+    both = [f"crawl/{ROBOT}/alive/bridge", f"crawl/{ROBOT}/alive/daemon"]
+    assert wait_for(lambda: alive(operator) == both, timeout=5, what="both tokens at the operator")
+    assert alive(daemon.s) == both
+
+
+def test_operator_cannot_push_the_sim_or_query_unlisted_keys(operator, bridge):
+    assert _replies(operator, f"crawl/{ROBOT}/bridge/sim/push", '{"force": [9, 0, 0]}', timeout=1.0) == []
+    assert bridge.pushes == []
+
+
+def test_authenticated_bridge_cannot_command_but_its_bridge_traffic_flows(bridge, daemon):
+    puts, queries = len(daemon.puts), len(daemon.queries)
+    bridge.s.put(CMD, "1.9")
+    assert _replies(bridge.s, CMD, "1.9", timeout=1.0) == []
+    # Barrier: the bridge's own sensor sample, behind the refused put on the same link.
+    wait_for(lambda: (bridge.s.put(f"crawl/{ROBOT}/bridge/sensors", "s1"), "s1" in daemon.sensors)[1],
+             timeout=10, every=0.05, what="bridge sample at the daemon")
+    assert "1.9" not in daemon.puts[puts:]
+    assert daemon.queries[queries:] == []
+
+
+def test_operator_cannot_bypass_the_daemon_onto_the_bridge_keys(operator, daemon, bridge):
+    got = []
+    sub = bridge.s.declare_subscriber(f"crawl/{ROBOT}/bridge/command", lambda s: got.append(s.payload.to_string()))
+    try:
+        def daemon_command_arrives():
+            daemon.s.put(f"crawl/{ROBOT}/bridge/command", "from-daemon")
+            return "from-daemon" in got
+        wait_for(daemon_command_arrives, timeout=10, every=0.05, what="daemon → bridge")
+        operator.put(f"crawl/{ROBOT}/bridge/command", "from-operator")
+        # The reply proves the router handled the operator's earlier put; the daemon's next
+        # command is queued to the bridge behind it, had it been forwarded.
+        assert len(_replies(operator, CMD, "1.0")) == 1
+        daemon.s.put(f"crawl/{ROBOT}/bridge/command", "barrier")
+        wait_for(lambda: "barrier" in got, timeout=5, what="barrier at the bridge")
+        assert "from-operator" not in got
+    finally:
+        sub.undeclare()
+
+
+def test_session_without_credentials_is_refused_at_the_handshake(inst, router, operator, daemon):
+    plain = json.dumps({"mode": "client", "connect": {"endpoints": [f"tcp/127.0.0.1:{inst.port}"]},
+                        "scouting": {"multicast": {"enabled": False}}})
+    with pytest.raises(zenoh.ZError):
+        zenoh.open(zenoh.Config.from_json5(plain))
+    # A peer opens anyway (it needs no router) but never gets a link, so it commands nothing.
+    peer = zenoh.open(zenoh.Config.from_json5(plain.replace('"client"', '"peer"')))
+    try:
+        puts = len(daemon.puts)
+        peer.put(CMD, "1.7")
+        assert _replies(peer, CMD, "1.7", timeout=1.0) == []
+        assert list(peer.info.routers_zid()) == [] and list(peer.info.peers_zid()) == []
+        operator.put(CMD, "1.1")
+        wait_for(lambda: "1.1" in daemon.puts[puts:], timeout=5, what="operator put")
+        assert "1.7" not in daemon.puts[puts:]
+    finally:
+        peer.close()
+
+
+def test_operator_with_a_wrong_password_is_refused(inst, router):
+    wrong = inst.secrets["OPERATOR_PASSWORD"]
+    with pytest.raises(zenoh.ZError):
+        _open(inst, "operator.json5", edit=lambda t: t.replace(wrong, wrong + "x"))
+
+
+def test_router_reports_ready_then_stopping_on_sigterm(tmp_path):
+    inst = _install(tmp_path)
+    r = Router(inst, "own")
+    try:
+        r.expect(b"READY=1")
+        r.p.send_signal(signal.SIGTERM)
+        r.expect(b"STOPPING=1")
+        assert r.p.wait(10) == 0
+    finally:
+        r.stop()
