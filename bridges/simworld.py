@@ -2,8 +2,8 @@
 
 No zenoh and no clock here: the caller decides when to apply commands and step; the world
 only counts physics steps, so the same seed and command sequence give bit-identical sensors.
-Per control period the Python work is one setJointMotorControlArray (apply), a plain loop
-of stepSimulation (step) and one getJointStates + getContactPoints (sensors).
+Per control period the Python work is one setJointMotorControlArray plus a plain loop of
+stepSimulation (step), and one getJointStates + getContactPoints (sensors).
 """
 
 from __future__ import annotations
@@ -135,7 +135,7 @@ class SimWorld:
         self._spawn(q0)
         self._state = self._base_state()
         self._ref = q0.copy()
-        self.apply(posture, np.ones(robot.N_JOINTS), None)
+        self.apply(posture, np.ones(robot.N_JOINTS))
         self.step(self.cfg.sim.settle_s)
         self.steps = 0
 
@@ -200,23 +200,31 @@ class SimWorld:
 
     def apply(self, q_target, stiffness, speed_limit: float | None = None) -> None:
         """Position targets (clipped to NAO's limits) with motor force = effort × stiffness;
-        stiffness 0 leaves the joint limp. The motor reference moves toward the target by at
-        most speed_limit (default 1) × the joint's max velocity × one control period per call,
-        as NAO's servos cannot go faster."""
+        stiffness 0 leaves the joint limp. The motors are driven from the next step() on."""
         q = robot.clip_to_limits(_check_vector("q_target", q_target))
         s = _check_vector("stiffness", stiffness, 0.0, 1.0).copy()
         if speed_limit is not None and not (0 < speed_limit <= 1 and math.isfinite(speed_limit)):
             raise ValueError(f"speed_limit: {speed_limit} outside (0, 1]")
         q[_R_HYP], s[_R_HYP] = q[_L_HYP], s[_L_HYP]  # one motor drives both HipYawPitch joints
-        step = (speed_limit or 1.0) * robot.VELOCITY * self.control_dt
-        self._ref = self._ref + np.clip(q - self._ref, -step, step)
-        self._stiffness = s
+        self._goal, self._stiffness = q, s
+        self._speed = 1.0 if speed_limit is None else speed_limit
+        self._dirty = True
+
+    def drive(self, seconds: float) -> None:
+        """Send the motor commands for the next `seconds` of physics (step() calls this once
+        per control period): the reference moves toward the target by at most speed_limit ×
+        the joint's max velocity × seconds, as NAO's servos cannot go faster."""
+        if not self._dirty and np.array_equal(self._ref, self._goal):
+            return
+        limit = self._speed * robot.VELOCITY * seconds
+        self._ref = self._ref + np.clip(self._goal - self._ref, -limit, limit)
+        self._dirty = False
         sim = self._sim
         # force 0 under POSITION_CONTROL caps the motor impulse at 0: the joint is limp
         p.setJointMotorControlArray(
             self.body, self._bidx, p.POSITION_CONTROL,
             targetPositions=self._ref[sim].tolist(), targetVelocities=self._zero,
-            forces=(robot.EFFORT[sim] * s[sim]).tolist(),
+            forces=(robot.EFFORT[sim] * self._stiffness[sim]).tolist(),
             positionGains=self._kp, velocityGains=self._kd, physicsClientId=self._cid)
 
     def push(self, force_xyz, duration: float) -> None:
@@ -237,13 +245,17 @@ class SimWorld:
         if n == 0:
             return
         c, body = self._cid, self.body
-        for _ in range(n):
-            if self._push_steps > 0:
-                com = p.getBasePositionAndOrientation(body, physicsClientId=c)[0]
-                p.applyExternalForce(body, -1, self._push_force, com, p.WORLD_FRAME,
-                                     physicsClientId=c)
-                self._push_steps -= 1
-            p.stepSimulation(physicsClientId=c)
+        chunk = max(1, round(self.control_dt / self.dt))  # physics steps per control period
+        for first in range(0, n, chunk):
+            k = min(chunk, n - first)
+            self.drive(k * self.dt)
+            for _ in range(k):
+                if self._push_steps > 0:
+                    com = p.getBasePositionAndOrientation(body, physicsClientId=c)[0]
+                    p.applyExternalForce(body, -1, self._push_force, com, p.WORLD_FRAME,
+                                         physicsClientId=c)
+                    self._push_steps -= 1
+                p.stepSimulation(physicsClientId=c)
         self.steps += n
         v0 = self._state[3]
         self._state = self._base_state()
@@ -293,7 +305,7 @@ class SimWorld:
     def sensors(self) -> Sensor:
         """One sample. seq, stamp_ns and ack are left 0 for the caller."""
         states = p.getJointStates(self.body, self._bidx, physicsClientId=self._cid)
-        q = self._ref.copy()  # the fixed hands echo their target
+        q = self._goal.copy()  # the fixed hands echo their target
         dq = np.zeros(robot.N_JOINTS)
         q[self._sim] = [s[0] for s in states]
         dq[self._sim] = [s[1] for s in states]

@@ -58,15 +58,21 @@ def test_right_hip_yaw_pitch_follows_the_left_as_on_the_single_motor(world):
     assert s.q[I["RHipYawPitch"]] == pytest.approx(-0.3, abs=0.01)
 
 
-def test_speed_limit_caps_joint_speed_at_that_fraction_of_nao_max_velocity(world):
-    world.reset()
+def test_speed_limit_caps_joint_speed_over_simulated_time_not_per_call(world):
     q = crawl_posture_vector()
     q[I["HeadYaw"]] = 1.0
-    slow = _hold(world, q, ONE, 0.1, speed_limit=0.1).q[I["HeadYaw"]]
-    assert slow <= 0.1 * robot.VELOCITY[I["HeadYaw"]] * 0.1 + 1e-3
+    cap = 0.1 * robot.VELOCITY[I["HeadYaw"]] * 0.1  # 10 % of max speed for 0.1 s
     world.reset()
-    fast = _hold(world, q, ONE, 0.1).q[I["HeadYaw"]]
-    assert fast > 5 * slow
+    ten_calls = _hold(world, q, ONE, 0.1, speed_limit=0.1).q[I["HeadYaw"]]
+    world.reset()
+    for _ in range(2):  # two calls of 50 ms each cover the same simulated time
+        world.apply(q, ONE, 0.1)
+        world.step(0.05)
+    two_calls = world.sensors().q[I["HeadYaw"]]
+    assert 0.5 * cap < ten_calls <= cap + 1e-3
+    assert 0.5 * cap < two_calls <= cap + 1e-3
+    world.reset()
+    assert _hold(world, q, ONE, 0.1).q[I["HeadYaw"]] > 5 * cap  # no limit: full speed
 
 
 def test_push_moves_the_torso_in_the_direction_of_the_force(world):

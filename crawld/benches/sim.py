@@ -70,6 +70,7 @@ def _interleaved(measured: SimWorld, replay: SimWorld, commands: np.ndarray, per
             measured.sensors()
             t3, c3 = clock(), cpu()
             replay.apply(q, one)
+            replay.drive(period)
             c4, t4 = cpu(), clock()
             for _ in range(n):
                 p.stepSimulation(physicsClientId=c)
