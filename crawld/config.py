@@ -87,9 +87,15 @@ class CommandConfig(_Section):
 
 
 class LoopConfig(_Section):
+    """The control loop's clock and its real-time set-up (crawld.loop, crawld.rt)."""
+
     rate_hz: float = Field(100.0, ge=10, le=1000)
+    # 300 µs covers this box's clock_nanosleep wake-up latency under load (p99 ~140 µs,
+    # max ~270 µs measured); see docs/benchmarks.md "Control loop".
     spin_us: float = Field(300.0, ge=0, le=5000, description="busy-wait before each deadline")
-    rt_priority: int = Field(0, ge=0, le=99, description="SCHED_FIFO priority, 0 = don't ask")
+    # Asked for by default and used when the OS allows it: under load, SCHED_OTHER wakes the
+    # loop milliseconds late (p99 3 ms here), SCHED_FIFO keeps it within the spin.
+    rt_priority: int = Field(10, ge=0, le=99, description="SCHED_FIFO priority, 0 = don't ask")
     cpu: int = Field(-1, ge=-1, le=1023, description="pin the loop to this CPU, -1 = no")
     mlockall: bool = False
     gc_freeze: bool = Field(True, description="freeze and disable the GC inside the loop")
