@@ -84,18 +84,24 @@ class SimWorld:
 
     def __init__(self, cfg: Config, seed: int | None = None, gui: bool = False):
         self.cfg = cfg
-        self.seed = cfg.sim.seed if seed is None else seed
+        self.seed = cfg.sim.seed
         self.dt = 1.0 / cfg.sim.physics_hz
         self.control_dt = 1.0 / cfg.sim.control_hz
         use_gui = gui and bool(os.environ.get("DISPLAY"))
         self._cid = p.connect(p.GUI if use_gui else p.DIRECT)
-        self.reset(self.seed)
+        try:
+            self.reset(seed)
+        except ValueError:
+            self.close()
+            raise
 
     # -- lifecycle -------------------------------------------------------------------------
 
     def reset(self, seed: int | None = None) -> None:
         """Rebuild the world and settle it in the crawl posture (exact: no cached contacts)."""
         if seed is not None:
+            if not isinstance(seed, int) or seed < 0:
+                raise ValueError(f"seed: {seed!r} must be an integer >= 0")
             self.seed = seed
         c = self._cid
         p.resetSimulation(physicsClientId=c)

@@ -124,6 +124,7 @@ def test_same_seed_and_commands_give_bit_identical_sensors_also_after_reset():
     (lambda w: w.apply(crawl_posture_vector(), ONE, 0.0), "speed_limit"),
     (lambda w: w.push([1.0, 2.0], 0.1), "force"),
     (lambda w: w.step(-1.0), "seconds"),
+    (lambda w: w.reset(seed=-3), "seed"),
 ])
 def test_bad_input_is_refused_with_the_field_named(world, call, field):
     with pytest.raises(ValueError, match=field):
