@@ -21,14 +21,12 @@ def limit(q_new: np.ndarray, q_prev: np.ndarray, max_step: np.ndarray) -> np.nda
     return np.clip(q, robot.LOWER, robot.UPPER)
 
 
-def fallen(imu_angle: np.ndarray, cfg: SafetyConfig, margin: float = 1.0) -> str:
-    """'' when the torso is within limits, else the reason. margin < 1 tightens the limits
-    (used as hysteresis: upright again only well inside them)."""
+def fallen(imu_angle: np.ndarray, cfg: SafetyConfig, roll_margin: float = 1.0) -> str:
+    """'' when the torso is within limits, else the reason. roll_margin < 1 tightens the roll
+    limit (hysteresis: upright again only well inside it)."""
     roll, pitch = math.degrees(imu_angle[0]), math.degrees(imu_angle[1])
-    mid = 0.5 * (cfg.min_pitch_deg + cfg.max_pitch_deg)
-    half = 0.5 * (cfg.max_pitch_deg - cfg.min_pitch_deg) * margin
-    if abs(roll) > cfg.max_roll_deg * margin:
-        return f"torso roll {roll:.1f}° beyond ±{cfg.max_roll_deg * margin:.1f}°"
-    if not mid - half <= pitch <= mid + half:
-        return f"torso pitch {pitch:.1f}° outside [{mid - half:.1f}°, {mid + half:.1f}°]"
+    if abs(roll) > cfg.max_roll_deg * roll_margin:
+        return f"torso roll {roll:.1f}° beyond ±{cfg.max_roll_deg * roll_margin:.1f}°"
+    if not cfg.min_pitch_deg <= pitch <= cfg.max_pitch_deg:
+        return f"torso pitch {pitch:.1f}° outside [{cfg.min_pitch_deg:g}°, {cfg.max_pitch_deg:g}°]"
     return ""

@@ -53,7 +53,7 @@ def test_start_crawls_and_speed_turn_show_in_status_and_bad_commands_change_noth
         assert field in r.stderr and ("[" in r.stderr or "one of" in r.stderr), r.stderr
         now = status(d)
         assert (now["speed"], now["turn"], now["gait"], now["mode"]) == (1.5, -0.5, "crawl",
-                                                                        "crawling")
+                                                                        "crawling"), now
     # garbage bytes, put and queried, on every cmd key
     s = open_session([], [d])
     try:

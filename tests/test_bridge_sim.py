@@ -1,0 +1,132 @@
+"""`crawld bridge sim` as a real process behind the bridge protocol: round trips, garbage that
+moves nothing, the watchdog, reset and push."""
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from crawld import posture, protocol, robot
+from crawld.zsession import open_session
+
+from .conftest import endpoint, wait_for
+
+ROBOT = "bsim"
+KEYS = protocol.keys(ROBOT)
+
+
+class Peer:
+    """The daemon's side of the protocol, by hand."""
+
+    def __init__(self, ep):
+        self.s = open_session([], [ep])
+        self.samples: list[protocol.Sensor] = []
+        self.sub = self.s.declare_subscriber(KEYS["sensors"], lambda smp: self.samples.append(
+            protocol.decode_sensor(smp.payload.to_bytes())))
+        self.pub = self.s.declare_publisher(KEYS["command"])
+        self.seq = 0
+
+    def command(self, q, stiffness=1.0):
+        self.seq += 1
+        self.pub.put(protocol.encode_command(protocol.Command(
+            seq=self.seq, stamp_ns=0, ack=self.samples[-1].seq if self.samples else 0,
+            q=np.asarray(q, float), stiffness=np.full(robot.N_JOINTS, stiffness))))
+
+    def query(self, key, payload=None):
+        replies = list(self.s.get(key, payload=payload, timeout=5.0))
+        assert len(replies) == 1
+        r = replies[0]
+        return (True, json.loads(r.ok.payload.to_string())) if r.ok is not None else (
+            False, json.loads(r.err.payload.to_string()))
+
+    def close(self):
+        self.sub.undeclare()
+        self.s.close()
+
+
+@pytest.fixture
+def bridge(procs):
+    ep = endpoint()
+    p = procs("bridge", "sim", "--realtime", "--robot", ROBOT, "--listen", ep,
+              "--set", "bridge.relax_after_s=0.5", "--set", "bridge.relax_ramp_s=0.5")
+    peer = Peer(ep)
+    wait_for(lambda: len(peer.samples) > 5, timeout=60, what="sensor samples")
+    yield p, peer
+    peer.close()
+
+
+def test_commands_move_the_joints_and_sensors_report_them(bridge):
+    _, peer = bridge
+    q = posture.crawl().copy()
+    i = robot.INDEX["HeadYaw"]
+    q[i] = 0.5
+    wait_for(lambda: (peer.command(q), abs(peer.samples[-1].q[i] - 0.5) < 0.05)[1],
+             timeout=20, what="HeadYaw at 0.5")
+    s = peer.samples[-1]
+    assert s.ack == peer.seq or s.ack == peer.seq - 1 or s.ack > 0
+    assert s.pose_valid and s.sim_time > 0
+    ok, st = peer.query(KEYS["status"])
+    assert ok and st["backend"] == "sim" and st["commands_received"] > 0
+
+
+@settings(max_examples=10_000, deadline=None, suppress_health_check=list(HealthCheck),
+          database=None)
+@given(st.binary(max_size=protocol.COMMAND_SIZE + 8))
+def _fuzz(peer, raw):
+    peer.pub.put(raw)
+
+
+def test_garbage_commands_are_counted_and_move_nothing(bridge):
+    p, peer = bridge
+    q0 = peer.samples[-1].q.copy()
+    bad = [b"", b"CRW", protocol.encode_command(protocol.Command(
+        seq=1, stamp_ns=0, ack=0, q=np.zeros(robot.N_JOINTS),
+        stiffness=np.ones(robot.N_JOINTS)))[:-1]]
+    c = protocol.Command(seq=2, stamp_ns=0, ack=0, q=np.full(robot.N_JOINTS, np.nan),
+                         stiffness=np.ones(robot.N_JOINTS))
+    bad.append(protocol.encode_command(c))
+    wrong_version = bytearray(protocol.encode_command(protocol.Command(
+        seq=3, stamp_ns=0, ack=0, q=np.zeros(robot.N_JOINTS), stiffness=np.ones(robot.N_JOINTS))))
+    wrong_version[3] = 99
+    bad.append(bytes(wrong_version))
+    for raw in bad:
+        peer.pub.put(raw)
+    _fuzz(peer)
+    ok, st = wait_for(lambda: (lambda r: r if r[1]["commands_refused"] >= 5 + 9000 else None)(
+        peer.query(KEYS["status"])), timeout=60, every=0.2, what="refusals counted")
+    assert st["commands_received"] == 0 and p.p.poll() is None
+    n = len(peer.samples)
+    wait_for(lambda: len(peer.samples) > n + 10, what="more samples")
+    np.testing.assert_allclose(peer.samples[-1].q, q0, atol=0.02)  # still the settled posture
+
+
+def test_watchdog_holds_then_relaxes_when_commands_stop(bridge):
+    _, peer = bridge
+    for _ in range(20):
+        peer.command(posture.crawl())
+    states = []
+    wait_for(lambda: (states.append(peer.query(KEYS["status"])[1]["watchdog"]),
+                      states[-1] == "relaxed")[1], timeout=20, every=0.05, what="relaxed")
+    assert "hold" in states and states.index("hold") < len(states) - 1
+    wait_for(lambda: np.all(peer.samples[-1].stiffness < 1e-6), timeout=5, what="stiffness 0")
+    peer.command(posture.crawl())
+    wait_for(lambda: peer.query(KEYS["status"])[1]["watchdog"] == "ok", what="ok again")
+
+
+def test_push_and_reset_queries_validate_and_act(bridge):
+    _, peer = bridge
+    ok, err = peer.query(KEYS["sim_push"], '{"force": [1, 2], "duration": 0.1}')
+    assert not ok and "push.force" in err["error"]
+    ok, err = peer.query(KEYS["sim_push"], '{"force": [0, 0, 0], "duration": 99}')
+    assert not ok and "push.duration" in err["error"]
+    ok, err = peer.query(KEYS["sim_push"], "not json")
+    assert not ok and "JSON object" in err["error"]
+    y0 = peer.samples[-1].pose[1]
+    ok, _ = peer.query(KEYS["sim_push"], '{"force": [0, 60, 0], "duration": 0.3}')
+    assert ok
+    wait_for(lambda: abs(peer.samples[-1].pose[1] - y0) > 0.02, timeout=10, what="pushed")
+    ok, rep = peer.query(KEYS["sim_reset"])
+    assert ok and "sim_time" in rep
+    wait_for(lambda: abs(peer.samples[-1].pose[1] - y0) < 0.01, timeout=10, what="reset")
