@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import signal
 import threading
 import time
@@ -62,6 +63,7 @@ class Daemon:
         self._compute_ns = 0
         self._mode_seen, self.mode_since = self.ctl.mode, time.monotonic()
         self.stop = threading.Event()
+        self.stalled = False
         self._pub = control_publisher(session, self.bkeys["command"])
         self._state_pub = session.declare_publisher(self.keys["state"])
         self._ents = [
@@ -172,6 +174,9 @@ class Daemon:
             return self._sensor
 
     def tick(self, s: protocol.Sensor | None) -> None:
+        if self.stalled:  # test hook: a hung loop (systemd's watchdog must notice)
+            self.stop.wait()
+            return
         t0 = time.perf_counter_ns()
         if s is None:
             if self.ctl.last_sensor is not None or self.ctl.mode != "fault":
@@ -272,6 +277,8 @@ def main(args, cfg: Config) -> int:
         threading.Thread(target=_autostart, args=(d,), daemon=True).start()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: d.stop.set())
+    if os.environ.get("CRAWLD_TEST_STALL_ON_USR1"):  # test hook, off unless asked for
+        signal.signal(signal.SIGUSR1, lambda *_: setattr(d, "stalled", True))
     log.info(realtime_setup(cfg.loop))
     log.info("daemon %s: %s bridge, %g Hz, listen %s, connect %s", robot, args.bridge,
              cfg.loop.rate_hz, listen, connect)
