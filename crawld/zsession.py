@@ -7,13 +7,20 @@ import json
 import zenoh
 
 
-def open_session(listen: list[str] = (), connect: list[str] = (), config_file: str = "") -> zenoh.Session:
+LEASE_MS = 1000  # a peer that stops answering (frozen, cable pulled) is dropped after this
+
+
+def open_session(listen: list[str] = (), connect: list[str] = (), config_file: str = "",
+                 lease_ms: int = LEASE_MS) -> zenoh.Session:
     """A peer session on the given endpoints. Connections are retried in the background, so
-    either side may start first and a restarted peer is picked up again."""
+    either side may start first and a restarted peer is picked up again. The link lease is
+    short (zenoh's default is 10 s) so liveliness tokens of a frozen peer vanish quickly."""
     conf = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
     if not config_file:
         conf.insert_json5("mode", '"peer"')
     conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("transport/link/tx/lease", str(int(lease_ms)))
+    conf.insert_json5("transport/link/tx/keep_alive", "4")
     if listen:
         conf.insert_json5("listen/endpoints", json.dumps(list(listen)))
     if connect:
