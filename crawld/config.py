@@ -144,9 +144,15 @@ class NaoqiConfig(_Section):
     password: str = ""
     rate_hz: float = Field(50.0, ge=1, le=200)
     dcm_delay_ms: float = Field(20.0, ge=0, le=1000)
-    stiffness_ramp_s: float = Field(1.0, gt=0, le=30)
+    stiffness_ramp_s: float = Field(1.0, gt=0, le=30, description="stiffness 0 → 1 takes this long")
     manage_autonomous_life: bool = False
     disable_fall_manager: bool = False
+    fraction_max_speed: float = Field(0.5, gt=0, le=1,
+                                      description="setAngles speed when a command has no limit")
+    start_interp_s: float = Field(1.0, gt=0, le=30, description="first motion: measured → command")
+    call_timeout_ms: float = Field(500.0, ge=10, le=10000, description="NAOqi call deadline")
+    reconnect_min_s: float = Field(0.5, gt=0, le=60, description="first reconnection delay")
+    reconnect_max_s: float = Field(5.0, gt=0, le=600, description="delay doubles up to this")
 
 
 class ZenohConfig(_Section):

@@ -1,0 +1,316 @@
+"""`crawld bridge naoqi --url tcp://HOST:PORT`: a real NAO behind the bridge protocol (libqi).
+
+Each period (naoqi.rate_hz): read the robot → publish a sensor sample → shape the latest command
+(Shaper: watchdog, safe start) → send it through the backend (naoqi_backends). NAOqi lost →
+status disconnected, zenoh side keeps running, reconnect with backoff. SIGTERM/SIGINT: ramp
+stiffness down, restore Autonomous Life and the fall manager if we changed them, exit 0.
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import math
+import signal
+import threading
+import time
+
+import numpy as np
+
+from bridges import naoqi_backends as nb
+from bridges.common import BridgeServer, Watchdog
+from crawld import protocol, robot
+from crawld.config import Config
+from crawld.zsession import open_session
+
+log = logging.getLogger("crawld.bridge.naoqi")
+
+LIMP = 0.01  # below this stiffness everywhere the robot is not held: no position commands
+L_HYP, R_HYP = robot.INDEX["LHipYawPitch"], robot.INDEX["RHipYawPitch"]
+
+
+def _smooth(u: float) -> float:
+    u = min(1.0, max(0.0, u))
+    return u * u * (3 - 2 * u)
+
+
+class Shaper:
+    """What reaches the robot, given the latest command (pure: time passed in, seconds).
+
+    Phases: idle (never engaged) · ramp (stiffness rising toward the command, no positions) ·
+    interp (first motion: measured angles → command over interp_s) · track (commands as they
+    come) · hold / relax / relaxed (watchdog: measured positions sent once, then stiffness
+    ramped to 0). Stiffness never rises faster than 1 per ramp_s; it may fall at once.
+    step() returns (positions or None, stiffness or None): None = send nothing.
+    """
+
+    def __init__(self, watchdog: Watchdog, ramp_s: float, interp_s: float):
+        self.watchdog, self.ramp_s, self.interp_s = watchdog, ramp_s, interp_s
+        self.phase = "idle"
+        self.cmd: protocol.Command | None = None
+        self.s_out: np.ndarray | None = None  # stiffness the robot was last told (None: ask it)
+        self._last_t = 0.0
+        self._hold_s = None
+        self._t0, self._q0 = 0.0, None
+
+    @property
+    def engaged(self) -> bool:
+        return self.phase != "idle"
+
+    @property
+    def moving(self) -> bool:
+        return self.phase in ("interp", "track")
+
+    def reset(self) -> None:
+        """New NAOqi connection: the robot's state is unknown until measured again."""
+        if self.engaged:
+            self.phase = "hold"  # it may still be stiff from us: the watchdog still applies
+        self.s_out, self._hold_s = None, None
+
+    def step(self, now: float, cmd, q_meas: np.ndarray, s_meas: np.ndarray):
+        new = cmd is not None and cmd is not self.cmd
+        if new:
+            self.cmd = cmd
+            self.watchdog.command_received(now)
+        if self.s_out is None:
+            self.s_out, self._last_t = s_meas.copy(), now
+        dt = min(max(now - self._last_t, 0.0), 0.1)
+        self._last_t = now
+        wd = self.watchdog.state(now)
+        if wd == "waiting" or (wd != "ok" and not self.engaged):
+            return None, None
+        if wd != "ok":
+            return self._silent(now, wd, q_meas)
+        return self._active(now, dt, new, q_meas)
+
+    def _send_stiffness(self, s: np.ndarray):
+        if np.array_equal(s, self.s_out):
+            return None
+        self.s_out = s.copy()
+        return s
+
+    def _silent(self, now: float, wd: str, q_meas: np.ndarray):
+        q = q_meas.copy() if self.moving else None  # hold where the joints are, once
+        if self.phase in ("ramp", "interp", "track") or self._hold_s is None:
+            self._hold_s = self.s_out.copy()
+        self.phase = wd
+        return q, self._send_stiffness(self._hold_s * self.watchdog.stiffness_scale(now))
+
+    def _active(self, now: float, dt: float, new: bool, q_meas: np.ndarray):
+        c = self.cmd
+        if self.phase in ("idle", "hold", "relax", "relaxed"):
+            self.phase, self._hold_s = "ramp", None
+        s = np.minimum(c.stiffness, self.s_out + dt / self.ramp_s)
+        limp = s.max() < LIMP
+        if limp and self.moving:
+            self.phase = "ramp"
+        if self.phase == "ramp" and not limp and np.all(s >= c.stiffness):
+            self.phase, self._t0, self._q0 = "interp", now, q_meas.copy()
+        q = None
+        if self.phase == "interp":
+            u = _smooth((now - self._t0) / self.interp_s)
+            q = self._q0 + u * (c.q - self._q0)
+            if u >= 1.0:
+                self.phase = "track"
+        elif self.phase == "track" and new:
+            q = c.q.copy()
+        return q, self._send_stiffness(s)
+
+
+class Rate:
+    """Events per second over the last second."""
+
+    def __init__(self):
+        self.times: collections.deque = collections.deque()
+
+    def add(self, now: float) -> None:
+        self.times.append(now)
+
+    def hz(self, now: float) -> float:
+        while self.times and self.times[0] < now - 1.0:
+            self.times.popleft()
+        return float(len(self.times))
+
+
+class NaoqiBridge:
+    """The bridge loop. All NAOqi calls happen on the run() thread."""
+
+    def __init__(self, server: BridgeServer, cfg: Config):
+        self.server, self.cfg, self.n = server, cfg, cfg.naoqi
+        b = cfg.bridge
+        self.shaper = Shaper(Watchdog(b.watchdog_ms / 1000.0, b.relax_after_s, b.relax_ramp_s),
+                             self.n.stiffness_ramp_s, self.n.start_interp_s)
+        self.period = 1.0 / self.n.rate_hz
+        self.nao: nb.Naoqi | None = None
+        self.backend: nb.Backend | None = None
+        self.version = ""
+        self.restore: dict = {}  # what take_over changed, to give back on exit
+        self.failures = 0
+        self.next_attempt = 0.0
+        self.counters = collections.Counter()
+        self.tick_rate, self.send_rate = Rate(), Rate()
+        self._q_prev, self._t_prev = None, 0.0
+        self._ack = 0
+
+    # --- connection ------------------------------------------------------------------------
+    @property
+    def connected(self) -> bool:
+        return self.backend is not None
+
+    def _error(self, what: str, e: Exception) -> None:
+        self.server.last_error = f"{what}: {e}".strip()
+        log.warning("%s", self.server.last_error)
+
+    def _connect(self, now: float) -> None:
+        self.counters["connect_attempts"] += 1
+        try:
+            nao = nb.Naoqi(self.n.url, self.n.user, self.n.password, self.n.call_timeout_ms)
+        except Exception as e:
+            return self._retry(now, f"cannot connect to NAOqi at {self.n.url}", e)
+        try:
+            backend = nb.open_backend(nao, self.n)
+            nb.take_over(nao, self.n, self.restore)
+        except Exception as e:
+            nao.close()
+            return self._retry(now, f"NAOqi at {self.n.url}", e)
+        self.nao, self.backend, self.version = nao, backend, nao.version
+        self.server.backend = backend.name
+        self.failures = 0
+        self.shaper.reset()
+        self._q_prev = None
+        self.counters["connects"] += 1
+        log.info("connected to NAOqi %s at %s, backend %s", nao.version, self.n.url, backend.name)
+
+    def _retry(self, now: float, what: str, e: Exception) -> None:
+        self.failures += 1
+        delay = nb.backoff_s(self.failures, self.n.reconnect_min_s, self.n.reconnect_max_s)
+        self.next_attempt = now + delay
+        self._error(f"{what} (retry in {delay:g} s)", e)
+
+    def _lost(self, now: float, e: Exception) -> None:
+        self.counters["disconnects"] += 1
+        self.nao.close()
+        self.nao = self.backend = None
+        self._retry(now, "NAOqi lost", e)
+
+    # --- the loop --------------------------------------------------------------------------
+    def tick(self, now: float) -> None:
+        be = self.backend
+        be.check()
+        r = be.read()
+        self.counters["reads"] += 1
+        dq = np.zeros(robot.N_JOINTS) if self._q_prev is None else (
+            (r.q - self._q_prev) / max(now - self._t_prev, 1e-3))
+        self._q_prev, self._t_prev = r.q, now
+        self.server.publish(protocol.Sensor(
+            seq=0, stamp_ns=0, sim_time=r.robot_time, ack=self._ack, q=r.q, dq=dq,
+            stiffness=r.stiffness, imu_angle=r.imu[:3], gyro=r.imu[3:6], acc=r.imu[6:9],
+            battery=min(1.0, max(0.0, r.battery))))
+        q, s = self.shaper.step(now, self.server.latest(), r.q, r.stiffness)
+        if s is not None:
+            be.send_stiffness(s)
+            self.counters["stiffness_sends"] += 1
+        if q is not None:
+            q = robot.clip_to_limits(q)
+            q[R_HYP] = q[L_HYP]
+            limit = self.shaper.cmd.speed_limit
+            be.send_positions(q, limit if limit is not None else self.n.fraction_max_speed)
+            self.counters["position_sends"] += 1
+            self.send_rate.add(now)
+            self._ack = self.shaper.cmd.seq
+
+    def run(self, stop: threading.Event) -> None:
+        deadline = time.monotonic()
+        while not stop.is_set():
+            now = time.monotonic()
+            if not self.connected and now >= self.next_attempt:
+                self._connect(now)
+            if self.connected:
+                try:
+                    self.tick(now)
+                    self.tick_rate.add(now)
+                except Exception as e:  # qi raises RuntimeError for every transport failure
+                    self._lost(now, e)
+            deadline += self.period
+            left = deadline - time.monotonic()
+            if left > 0:
+                stop.wait(left)
+            else:  # behind: skip missed periods rather than bunching them
+                self.counters["overruns"] += 1
+                deadline += math.floor(-left / self.period) * self.period
+
+    def safe_stop(self) -> None:
+        """Exit path: stiffness down over stiffness_ramp_s (if we raised it), then give back
+        Autonomous Life and the fall manager."""
+        if not self.connected:
+            return
+        try:
+            sh = self.shaper
+            if sh.engaged and sh.s_out is not None and sh.s_out.max() > 0:
+                s0, t0 = sh.s_out.copy(), time.monotonic()
+                span = self.n.stiffness_ramp_s * float(s0.max())
+                while True:
+                    u = min(1.0, (time.monotonic() - t0) / span)
+                    self.backend.send_stiffness(s0 * (1.0 - u))
+                    if u >= 1.0:
+                        break
+                    time.sleep(self.period)
+                log.info("stiffness ramped to 0")
+            nb.give_back(self.nao, self.restore)
+        except Exception as e:
+            self._error("safe stop", e)
+        finally:
+            self.nao.close()
+
+    def status(self) -> dict:
+        now = time.monotonic()
+        wd = self.shaper.watchdog
+        return {
+            "bridge": "naoqi",
+            "url": self.n.url,
+            "connected": self.connected,
+            "naoqi_version": self.version,
+            "rate_hz": self.n.rate_hz,
+            "loop_hz": self.tick_rate.hz(now),
+            "position_rate_hz": self.send_rate.hz(now),
+            "phase": self.shaper.phase,
+            "watchdog": wd.state(now),
+            "watchdog_ms": self.cfg.bridge.watchdog_ms,
+            "relax_after_s": self.cfg.bridge.relax_after_s,
+            "stiffness_scale": wd.stiffness_scale(now),
+            "reconnect_in_s": None if self.connected else round(max(0.0, self.next_attempt - now), 3),
+            "changed_on_robot": dict(self.restore),
+            "counters": dict(self.counters),
+        }
+
+
+def main(args, cfg: Config) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    updates = {k: v for k, v in (("url", args.url), ("backend", args.backend)) if v}
+    if updates:
+        cfg = cfg.model_copy(update={"naoqi": cfg.naoqi.model_copy(update=updates)})
+    robot_name = args.robot or cfg.robot.name
+    listen = args.listen or cfg.zenoh.bridge_listen
+    connect = args.connect or cfg.zenoh.listen
+    import qi
+
+    qi.logging.setFilters("-qi.path.sdklayout")  # "No Application was created": expected
+    session = open_session(listen, connect, cfg.zenoh.config_file)
+    holder: dict = {}
+    server = BridgeServer(session, robot_name, cfg.naoqi.backend,
+                          status_extra=lambda: holder["b"].status())
+    bridge = NaoqiBridge(server, cfg)
+    holder["b"] = bridge
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    log.info("naoqi bridge for %s: NAOqi %s, backend %s, %g Hz, listen %s, connect %s",
+             robot_name, cfg.naoqi.url, cfg.naoqi.backend, cfg.naoqi.rate_hz, listen, connect)
+    print(f"bridge naoqi ready robot={robot_name} url={cfg.naoqi.url}", flush=True)
+    try:
+        bridge.run(stop)
+        bridge.safe_stop()
+    finally:
+        server.close()
+        session.close()
+    return 0
