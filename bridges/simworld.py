@@ -15,29 +15,11 @@ import numpy as np
 import pybullet as p
 
 from crawld import kinematics as kin
-from crawld import robot
+from crawld import posture, robot
 from crawld.config import Config
 from crawld.protocol import CONTACT_BITS, Sensor
 
 GRAVITY = 9.81
-
-# Crawl posture (crawl-findings.md), rad, left side and head; the right side mirrors it.
-CRAWL_POSTURE: dict[str, float] = {
-    "HeadYaw": 0.0,
-    "HeadPitch": -0.5,  # head up, looking ahead
-    "LShoulderPitch": 0.175,  # arms ~15° forward of vertical
-    "LShoulderRoll": 0.0,
-    "LElbowYaw": 0.0,
-    "LElbowRoll": -0.035,  # straight arm (limit −0.0349)
-    "LWristYaw": 0.0,
-    "LHand": 0.0,
-    "LHipYawPitch": 0.0,
-    "LHipRoll": 0.15,  # legs opened outward so the feet do not drag
-    "LHipPitch": -0.96,
-    "LKneePitch": 1.833,  # shin ~25° above horizontal
-    "LAnklePitch": 0.90,  # toes up, clear of the ground (limit 0.92)
-    "LAnkleRoll": 0.0,
-}
 
 CONTACT_DISTANCE = 0.001  # m: a link this close to the ground counts as touching it
 
@@ -52,12 +34,8 @@ _L_HYP, _R_HYP = robot.INDEX["LHipYawPitch"], robot.INDEX["RHipYawPitch"]
 
 
 def crawl_posture_vector() -> np.ndarray:
-    """The crawl posture as a Body-order 26-vector (right side mirrored through robot.MIRROR)."""
-    q = np.zeros(robot.N_JOINTS)
-    for i, name in enumerate(robot.NAMES):
-        left = "L" + name[1:] if name[0] == "R" else name
-        q[i] = robot.MIRROR[i] * CRAWL_POSTURE[left]
-    return q
+    """The crawl posture the robot is spawned and reset in: the one the CPG oscillates around."""
+    return posture.crawl()
 
 
 def _region(link: str, side: str) -> str:

@@ -8,9 +8,10 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from bridges.simworld import CRAWL_POSTURE, SimWorld, crawl_posture_vector
+from bridges.simworld import SimWorld, crawl_posture_vector
 from crawld import robot
 from crawld.config import Config
+from crawld.posture import CRAWL_LEFT, HEAD
 from crawld.protocol import CONTACT_BITS
 
 ALL_FOURS = {"LHand", "RHand", "LKnee", "RKnee"}
@@ -30,11 +31,11 @@ def world():
 def test_crawl_posture_vector_mirrors_the_left_side_through_the_robot_table():
     q = crawl_posture_vector()
     assert q.shape == (robot.N_JOINTS,)
-    for name, value in CRAWL_POSTURE.items():
-        assert q[robot.INDEX[name]] == value
-    assert q[robot.INDEX["RHipRoll"]] == -CRAWL_POSTURE["LHipRoll"]
-    assert q[robot.INDEX["RElbowRoll"]] == -CRAWL_POSTURE["LElbowRoll"]
-    assert q[robot.INDEX["RHipPitch"]] == CRAWL_POSTURE["LHipPitch"]
+    for name, value in {**{"L" + k: v for k, v in CRAWL_LEFT.items()}, **HEAD}.items():
+        assert q[robot.INDEX[name]] == pytest.approx(value)
+    assert q[robot.INDEX["RHipRoll"]] == -CRAWL_LEFT["HipRoll"]
+    assert q[robot.INDEX["RElbowRoll"]] == -CRAWL_LEFT["ElbowRoll"]
+    assert q[robot.INDEX["RHipPitch"]] == CRAWL_LEFT["HipPitch"]
     assert np.all(q >= robot.LOWER) and np.all(q <= robot.UPPER)
 
 
