@@ -1,0 +1,57 @@
+"""Configuration: defaults that work, the shipped file, overrides and errors that name the key."""
+
+import json
+
+import pytest
+
+from crawld import config
+
+from .conftest import ROOT, run_cli
+
+
+def test_shipped_default_toml_states_exactly_the_built_in_defaults():
+    assert config.load(f"{ROOT}/config/default.toml") == config.Config()
+
+
+def test_paper_values_are_the_defaults():
+    c = config.Config()
+    assert (c.cpg.a, c.cpg.b, c.cpg.c, c.cpg.mu, c.feedback.F) == (2, 5, 100, 1, 50)
+    assert (c.extended.gamma, c.extended.tau) == (0.1, 2.0)
+
+
+def test_set_overrides_are_typed_and_validated():
+    c = config.load(None, ["cpg.omega_stance=6.5", "feedback.fast=false", "robot.name=nao2"])
+    assert (c.cpg.omega_stance, c.feedback.fast, c.robot.name) == (6.5, False, "nao2")
+    with pytest.raises(config.ConfigError) as e:
+        config.load(None, ["cpg.mu=-1"])
+    assert "cpg.mu = -1" in str(e.value) and "> 0" in str(e.value)
+    with pytest.raises(config.ConfigError, match="expected section.key=value"):
+        config.load(None, ["nonsense"])
+
+
+def test_config_check_reports_every_error_with_key_value_and_range(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[cpg]\na = -3\nc = "x"\n[loop]\nrate_hz = 5000\nbogus = 1\n')
+    r = run_cli("config", "check", str(bad))
+    assert r.returncode == 1
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 4
+    assert any("cpg.a = -3" in ln and "> 0" in ln for ln in lines)
+    assert any("cpg.c = 'x'" in ln for ln in lines)
+    assert any("loop.rate_hz = 5000" in ln and "<= 1000" in ln for ln in lines)
+    assert any("loop.bogus" in ln and "Extra inputs" in ln for ln in lines)
+    good = run_cli("config", "check", f"{ROOT}/config/default.toml")
+    assert good.returncode == 0
+
+
+def test_config_show_prints_the_effective_config_as_toml_or_json():
+    r = run_cli("config", "show", "--json", "--set", "loop.rate_hz=500")
+    assert r.returncode == 0
+    assert json.loads(r.stdout)["loop"]["rate_hz"] == 500
+    r = run_cli("config", "show")
+    assert r.returncode == 0 and "[cpg]" in r.stdout and "omega_stance" in r.stdout
+
+
+def test_bad_set_on_any_command_exits_1_naming_the_key():
+    r = run_cli("sim", "--seconds", "1", "--set", "loop.rate_hz=1")
+    assert r.returncode == 1 and "loop.rate_hz" in r.stderr
