@@ -12,15 +12,17 @@ import collections
 import logging
 import math
 import signal
+import sys
 import threading
 import time
 
 import numpy as np
+from pydantic import ValidationError
 
 from bridges import naoqi_backends as nb
 from bridges.common import BridgeServer, Watchdog
 from crawld import protocol, robot
-from crawld.config import Config
+from crawld.config import Config, NaoqiConfig
 from crawld.zsession import open_session
 
 log = logging.getLogger("crawld.bridge.naoqi")
@@ -278,7 +280,8 @@ class NaoqiBridge:
             "watchdog_ms": self.cfg.bridge.watchdog_ms,
             "relax_after_s": self.cfg.bridge.relax_after_s,
             "stiffness_scale": wd.stiffness_scale(now),
-            "reconnect_in_s": None if self.connected else round(max(0.0, self.next_attempt - now), 3),
+            "reconnect_in_s": None if self.connected else round(
+                max(0.0, self.next_attempt - now), 3),
             "changed_on_robot": dict(self.restore),
             "counters": dict(self.counters),
         }
@@ -287,8 +290,18 @@ class NaoqiBridge:
 def main(args, cfg: Config) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     updates = {k: v for k, v in (("url", args.url), ("backend", args.backend)) if v}
-    if updates:
-        cfg = cfg.model_copy(update={"naoqi": cfg.naoqi.model_copy(update=updates)})
+    try:
+        naoqi_cfg = NaoqiConfig.model_validate({**cfg.naoqi.model_dump(), **updates})
+    except ValidationError as e:
+        for err in e.errors():
+            print(f"config error: naoqi.{err['loc'][0]} = {err['input']!r}: expected "
+                  "tcp://HOST:PORT (NAOqi ≤ 2.8, port 9559) or tcps://HOST:9503 (NAOqi 2.9)",
+                  file=sys.stderr)
+        return 1
+    cfg = cfg.model_copy(update={"naoqi": naoqi_cfg})
+    if naoqi_cfg.user and naoqi_cfg.url.startswith("tcp://"):
+        log.warning("naoqi.user is set but %s is not tcps://: NAOqi 2.9 takes credentials "
+                    "on tcps://HOST:9503", naoqi_cfg.url)
     robot_name = args.robot or cfg.robot.name
     listen = args.listen or cfg.zenoh.bridge_listen
     connect = args.connect or cfg.zenoh.listen

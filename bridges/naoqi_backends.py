@@ -202,10 +202,11 @@ class DcmBackend(Backend):
 
     def read(self) -> Reading:
         n = self.nao
+        asked = time.monotonic()  # the DCM read its clock after this: later targets, not earlier
         t = n.start("DCM", "getTime", 0)
         mem = self._memory(POSITION_KEYS + HARDNESS_KEYS + IMU_KEYS + [BATTERY_KEY])
         m = n.wait(mem)
-        self._dcm_ms, self._read_at = int(n.wait(t)), time.monotonic()
+        self._dcm_ms, self._read_at = int(n.wait(t)), asked
         k = robot.N_JOINTS
         self._q = np.asarray(m[:k], dtype=float)
         return Reading(q=self._q.copy(), stiffness=np.asarray(m[k:2 * k], dtype=float),

@@ -33,16 +33,10 @@ L_HYP, R_HYP = robot.INDEX["LHipYawPitch"], robot.INDEX["RHipYawPitch"]
 IMU_KEYS = [f"{k}{a}/Sensor/Value" for k in ("Angle", "Gyroscope", "Accelerometer") for a in "XYZ"]
 
 
-def _chain(name: str) -> list[str]:
-    parts = {"Head": ("Head",), "Arm": ("Shoulder", "Elbow", "Wrist", "Hand"),
-             "Leg": ("Hip", "Knee", "Ankle")}
-    if name == "Head":
-        return [n for n in robot.NAMES if n.startswith("Head")]
-    side, kind = name[:1], name[1:]
-    return [n for n in robot.NAMES if n[0] == side and n[1:].startswith(parts.get(kind, ("?",)))]
-
-
-CHAINS = {c: _chain(c) for c in ("Head", "LArm", "RArm", "LLeg", "RLeg")}
+_PARTS = {"Arm": ("Shoulder", "Elbow", "Wrist", "Hand"), "Leg": ("Hip", "Knee", "Ankle")}
+CHAINS = {"Head": [n for n in robot.NAMES if n.startswith("Head")],
+          **{s + k: [n for n in robot.NAMES if n[0] == s and n[1:].startswith(_PARTS[k])]
+             for s in "LR" for k in ("Arm", "Leg")}}
 
 
 def resolve(names) -> list[int]:
@@ -136,7 +130,8 @@ class Body:
                         self.target[j], self.speed[j] = v, robot.VELOCITY[j]
                     else:
                         self.stiffness[j] = min(1.0, max(0.0, v))
-                self.target[R_HYP], self.stiffness[R_HYP] = self.target[L_HYP], self.stiffness[L_HYP]
+                self.target[R_HYP] = self.target[L_HYP]
+                self.stiffness[R_HYP] = self.stiffness[L_HYP]
             limp = self.stiffness <= 0.0
             self.target[limp] = self.q[limp]
             if self.world is not None:
@@ -167,11 +162,13 @@ def memory_value(snap: dict, key: str, version: str):
     dev, _, rest = key[len(DEV):].partition("/")
     if dev in robot.INDEX:
         j = robot.INDEX[dev]
-        values = {"Position/Sensor/Value": snap["q"][j], "Position/Actuator/Value": snap["target"][j],
+        values = {"Position/Sensor/Value": snap["q"][j],
+                  "Position/Actuator/Value": snap["target"][j],
                   "Hardness/Actuator/Value": snap["stiffness"][j],
-                  "Temperature/Sensor/Value": 35.0, "ElectricCurrent/Sensor/Value":
-                  0.05 + 0.3 * snap["stiffness"][j]}
-        return float(values[rest])
+                  "Temperature/Sensor/Value": 35.0,
+                  "ElectricCurrent/Sensor/Value": 0.05 + 0.3 * snap["stiffness"][j]}
+        if rest in values:
+            return float(values[rest])
     if dev == "InertialSensor" and rest in IMU_KEYS:
         return float(snap["imu"][IMU_KEYS.index(rest)])
     if key == DEV + "Battery/Charge/Sensor/Value":
@@ -259,10 +256,6 @@ class ALMotion:
     def rest(self):
         self.body.set_stiffness(list(range(robot.N_JOINTS)), np.zeros(robot.N_JOINTS))
         self.nao.rec.add("rest")
-
-    @qi.bind(qi.Bool, [])
-    def robotIsWakeUp(self):
-        return bool(self.body.snapshot()["stiffness"].max() > 0)
 
     @qi.bind(qi.Void, [qi.Bool])
     def setFallManagerEnabled(self, enable):
@@ -355,10 +348,6 @@ class ALSystem:
     def systemVersion(self):
         return self.nao.version
 
-    @qi.bind(qi.String, [])
-    def robotName(self):
-        return "virtual-nao"
-
 
 class ALAutonomousLife:
     def __init__(self, nao: VirtualNao):
@@ -391,8 +380,9 @@ class CrawldVirtual:
         snap = self.nao.body.snapshot()
         return json.dumps({
             **{k: snap[k].tolist() for k in ("q", "target", "stiffness")},
-            "t": time.monotonic(), "steps": self.nao.body.steps, "fall_manager": self.nao.fall_manager,
-            "life": self.nao.life, "counts": dict(self.nao.rec.counts)})
+            "t": time.monotonic(), "steps": self.nao.body.steps,
+            "fall_manager": self.nao.fall_manager, "life": self.nao.life,
+            "counts": dict(self.nao.rec.counts)})
 
 
 def serve(listen: str, version: str, physics: bool = False):

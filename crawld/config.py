@@ -138,7 +138,8 @@ class SimConfig(_Section):
 
 
 class NaoqiConfig(_Section):
-    url: str = "tcp://127.0.0.1:9559"
+    url: str = Field("tcp://127.0.0.1:9559", pattern=r"^tcps?://[^\s:/]+:\d{1,5}$",
+                     description="tcp://HOST:9559, or tcps://HOST:9503 (NAOqi 2.9)")
     backend: Literal["auto", "almotion", "dcm"] = "auto"
     user: str = ""
     password: str = ""
@@ -168,8 +169,8 @@ class TelemetryConfig(_Section):
     rerun: str = "off"
     decimation: int = Field(1, ge=1, le=1000, description="log every n-th tick")
     queue: int = Field(2048, ge=16, le=1_000_000, description="records held for the drain thread")
-    batch: int = Field(50, ge=1, le=10_000, description="ticks per send_columns batch")
-    flush_s: float = Field(0.5, gt=0, le=10, description="longest a logged tick waits to be sent")
+    batch: int = Field(100, ge=1, le=10_000, description="ticks per send_columns batch")
+    flush_s: float = Field(1.0, gt=0, le=10, description="longest a logged tick waits to be sent")
     urdf: str = Field("", description="URDF shown in 3D; empty = crawld.robot.urdf_path()")
     grpc_port: int = Field(9876, ge=0, le=65535, description="--rerun serve: gRPC port")
     web_port: int = Field(9090, ge=0, le=65535, description="--rerun serve: web viewer port")

@@ -75,7 +75,8 @@ def test_memory_serves_the_documented_device_keys(nao):
     mem = s.service("ALMemory")
     values = mem.getListData(POSITION_KEYS + IMU_KEYS + [BATTERY_KEY])
     q = np.array(values[:robot.N_JOINTS])
-    np.testing.assert_allclose(q[robot.INDEX["LKneePitch"]], posture.crawl()[robot.INDEX["LKneePitch"]], atol=1e-3)
+    knee = robot.INDEX["LKneePitch"]
+    assert q[knee] == pytest.approx(posture.crawl()[knee], abs=1e-3)
     assert values[-1] == pytest.approx(0.9) and values[robot.N_JOINTS + 8] == pytest.approx(-9.81)
     assert mem.getData("RobotConfig/Body/BaseVersion") == "V5.0"
     with pytest.raises(RuntimeError, match="data not found"):
