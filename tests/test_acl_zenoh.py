@@ -290,3 +290,50 @@ def test_router_reports_ready_then_stopping_on_sigterm(tmp_path):
         assert r.p.wait(10) == 0
     finally:
         r.stop()
+
+
+@pytest.mark.slow
+def test_real_daemon_and_sim_bridge_work_through_the_acl_and_only_the_operator_commands(
+        inst, router, procs, operator):
+    """`crawld run` and `crawld bridge sim` started from the installed crawld.toml, as the
+    units start them: the operator's commands take effect, the bridge user's do not."""
+    robot = "acl"
+    toml = str(inst.prefix / "etc/crawld/crawld.toml")
+    procs("bridge", "sim", "--realtime", "--robot", robot, "--config", toml,
+          "--set", f"zenoh.config_file={inst.zdir / 'bridge.json5'}")
+    procs("run", "--bridge", "sim", "--robot", robot, "--config", toml,
+          "--set", "loop.mlockall=false")
+
+    def status():
+        r = _replies(operator, f"crawl/{robot}/status", timeout=1.0)
+        return json.loads(r[0].ok.payload.to_string()) if r and r[0].ok is not None else None
+
+    wait_for(lambda: (status() or {}).get("bridge", {}).get("connected"), timeout=90, every=0.2,
+             what="daemon with its bridge connected, both through the router")
+    # daemon → bridge: the joint commands arrive (the operator may read the bridge's status).
+    wait_for(lambda: json.loads(_replies(operator, f"crawl/{robot}/bridge/status")[0]
+                                .ok.payload.to_string())["commands_received"] > 0,
+             timeout=10, every=0.2, what="daemon commands at the bridge")
+    for field, value in (("speed", "1.5"), ("turn", "0.25")):
+        ok = _replies(operator, f"crawl/{robot}/cmd/{field}", value)
+        assert ok[0].ok is not None, ok[0].err.payload.to_string()
+    st = status()
+    assert (st["speed"], st["turn"]) == (1.5, 0.25)
+    refused = _replies(operator, f"crawl/{robot}/cmd/speed", "nan")
+    assert "speed" in json.loads(refused[0].err.payload.to_string())["error"]
+
+    b = _open(inst, "bridge.json5")
+    try:
+        refused_before = status()["bridge"]["sensors_refused"]
+        b.put(f"crawl/{robot}/cmd/speed", "0.5")
+        assert _replies(b, f"crawl/{robot}/cmd/mode", "rest", timeout=1.0) == []
+        assert _replies(b, f"crawl/{robot}/status", timeout=1.0) == []
+        # Barrier: a garbage sensor sample on the same link, behind the put; the daemon
+        # counts it as refused, and by then it would have applied the put had it come through.
+        b.put(f"crawl/{robot}/bridge/sensors", b"not a sensor sample")
+        wait_for(lambda: status()["bridge"]["sensors_refused"] > refused_before, timeout=10,
+                 every=0.1, what="the garbage sample counted by the daemon")
+        st = status()
+        assert (st["speed"], st["turn"]) == (1.5, 0.25)
+    finally:
+        b.close()
