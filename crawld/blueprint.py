@@ -78,5 +78,5 @@ def build(cfg, hidden: tuple[str, ...] = (), rate_hz: float = 100.0) -> rrb.Blue
         ),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
-        rrb.TimePanel(timeline="sim_time", state="expanded"),
+        rrb.TimePanel(timeline="sim_time", state="expanded", play_state="following"),
     )

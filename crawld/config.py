@@ -172,8 +172,8 @@ class TelemetryConfig(_Section):
     batch: int = Field(100, ge=1, le=10_000, description="ticks per send_columns batch")
     flush_s: float = Field(1.0, gt=0, le=10, description="longest a logged tick waits to be sent")
     urdf: str = Field("", description="URDF shown in 3D; empty = crawld.robot.urdf_path()")
-    grpc_port: int = Field(9876, ge=0, le=65535, description="--rerun serve: gRPC port")
-    web_port: int = Field(9090, ge=0, le=65535, description="--rerun serve: web viewer port")
+    grpc_port: int = Field(9876, ge=1, le=65535, description="--rerun serve: gRPC port")
+    web_port: int = Field(9090, ge=1, le=65535, description="--rerun serve: web viewer port")
     trail_s: float = Field(3.0, gt=0, le=600, description="phase-portrait trail in the viewer, s")
     window_s: float = Field(20.0, gt=0, le=3600, description="time-series window in the viewer, s")
 

@@ -57,10 +57,15 @@ def _values(col, n: int) -> np.ndarray:
 
 def read(path: str | Path, entities=DEFAULT_ENTITIES) -> dict[str, Series]:
     """The temporal rows of the given entities, sorted by tick. Missing entities are absent."""
+    import warnings
+
     from rerun.chunk import RrdReader
 
     parts: dict[str, list] = {}
-    for chunk in RrdReader(str(path)).stream():
+    with warnings.catch_warnings():  # a run that died, or a stream being saved, has no footer
+        warnings.filterwarnings("ignore", message="RRD file has no footer")
+        chunks = list(RrdReader(str(path)).stream())
+    for chunk in chunks:
         e = chunk.entity_path
         if e not in entities or chunk.is_static or chunk.num_rows == 0:
             continue

@@ -235,7 +235,8 @@ class Telemetry:
             rec.log(path, rr.SeriesLines(names=[f"{unit} {l}" for l in limbs], colors=_COLORS),
                     static=True)
         for i, limb in enumerate(limbs):
-            rec.log(PHASE.format(limb=limb), rr.LineStrips2D([], colors=[_COLORS[i]]), static=True)
+            rec.log(PHASE.format(limb=limb), rr.LineStrips2D.from_fields(colors=[_COLORS[i]]),
+                    static=True)  # colour only: static strips would shadow the temporal ones
         for name in nao.NAMES:
             rec.log(JOINT.format(joint=name), rr.SeriesLines(
                 names=[f"{name} target", f"{name} measured"], widths=[1.0, 2.0]), static=True)
@@ -311,7 +312,7 @@ class Telemetry:
         idx = [rr.TimeColumn("tick", sequence=tick), rr.TimeColumn("sim_time", duration=t)]
 
         def scalars(path, values):
-            rec.send_columns(path, idx, rr.Scalars.columns(scalars=np.asarray(values).reshape(n, -1)))
+            self._put(path, idx, rr.Scalars.columns(scalars=np.asarray(values).reshape(n, -1)))
 
         scalars(CPG_X, X)
         scalars(CPG_Y, Y)
@@ -328,17 +329,23 @@ class Telemetry:
         scalars(TURN, [[r.turn_cmd, r.turn] for r in recs])
         scalars(JITTER, [r.jitter_us for r in recs])
         scalars(COMPUTE, [r.compute_us for r in recs])
-        rec.send_columns(DROPS, [rr.TimeColumn("tick", sequence=tick[-1:]),
+        self._put(DROPS, [rr.TimeColumn("tick", sequence=tick[-1:]),
                                  rr.TimeColumn("sim_time", duration=t[-1:])],
                          rr.Scalars.columns(scalars=[float(self.drops)]))
         self._send_pose(tick, t, P, IMU, valid)
         if self._model is not None:
             for i, name, joint in self._model.joints:
-                rec.send_columns(JOINT_TF.format(joint=name), idx,
+                self._put(JOINT_TF.format(joint=name), idx,
                                  joint.compute_transform_columns(QM[:, i], clamp=False))
 
+    def _put(self, path: str, idx, columns) -> None:
+        self._rec.send_columns(path, idx, columns)
+        # Hand the GIL over between entities: a control thread waiting for it then waits at
+        # most one send_columns call, not the interpreter's 5 ms switch interval.
+        time.sleep(0)
+
     def _strips(self, path: str, idx, pts: np.ndarray) -> None:
-        self._rec.send_columns(path, idx, self._rr.LineStrips2D.columns(
+        self._put(path, idx, self._rr.LineStrips2D.columns(
             strips=_segments(self._prev.get(path), pts)))
         self._prev[path] = pts[-1]
 
@@ -355,10 +362,10 @@ class Telemetry:
             quat[~valid] = quat_from_rpy(IMU[~valid])
         self._last_pos = trans[-1].copy()
         root = self._model.root if self._model is not None else "torso"
-        rec.send_columns(POSE, [rr.TimeColumn("tick", sequence=tick), rr.TimeColumn("sim_time", duration=t)],
+        self._put(POSE, [rr.TimeColumn("tick", sequence=tick), rr.TimeColumn("sim_time", duration=t)],
                          rr.Transform3D.columns(translation=trans, quaternion=quat,
                                                 parent_frame=[WORLD_FRAME] * n, child_frame=[root] * n))
         if valid.any():
-            rec.send_columns(TORSO, [rr.TimeColumn("tick", sequence=tick[valid]),
+            self._put(TORSO, [rr.TimeColumn("tick", sequence=tick[valid]),
                                      rr.TimeColumn("sim_time", duration=t[valid])],
                              rr.Points3D.columns(positions=P[valid, :3]))

@@ -207,3 +207,41 @@ def test_save_into_a_missing_directory_is_refused_naming_it(tmp_path):
 ])
 def test_valid_specs_parse_to_kind_and_target(spec, kind, target):
     assert tm.parse_spec(spec) == (kind, target)
+
+
+def test_serve_gives_a_web_viewer_url_and_a_grpc_endpoint_a_rerun_client_streams_from(tmp_path):
+    import signal
+    import urllib.request
+
+    from crawld.zsession import free_port
+    from tests.conftest import wait_for
+
+    g, w = free_port(), free_port()
+    tel = Telemetry("serve", TelemetryConfig(grpc_port=g, web_port=w, urdf=MINI_URDF, flush_s=0.1))
+    viewer = None
+    try:
+        assert tel.grpc_url == f"rerun+http://127.0.0.1:{g}/proxy"
+        assert tel.url == f"http://127.0.0.1:{w}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{g}%2Fproxy"
+        page = urllib.request.urlopen(tel.url, timeout=20).read().decode()
+        assert "<html" in page and "Rerun" in page
+        for rec in synthetic_records(120):
+            tel.log(rec)
+        out = tmp_path / "streamed.rrd"
+        # the rerun CLI as a client of the endpoint, saving what it receives
+        viewer = subprocess.Popen([RERUN, tel.grpc_url, "--save", str(out)],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                  start_new_session=True)
+
+        def streamed():
+            try:
+                s = read(out, [tm.CPG_X]).get(tm.CPG_X)
+            except Exception:  # still being written
+                return False
+            return s is not None and s.tick.size == 120
+
+        wait_for(streamed, timeout=60, every=0.2, what="120 ticks streamed over gRPC")
+    finally:
+        if viewer is not None:
+            os.killpg(viewer.pid, signal.SIGKILL)
+            viewer.wait()
+        tel.close()
