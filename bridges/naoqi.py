@@ -171,10 +171,13 @@ class NaoqiBridge:
             return self._retry(now, f"cannot connect to NAOqi at {self.n.url}", e)
         try:
             backend = nb.open_backend(nao, self.n)
-            nb.take_over(nao, self.n, self.restore)
+            refused = nb.take_over(nao, self.n, self.restore)
         except Exception as e:
             nao.close()
             return self._retry(now, f"NAOqi at {self.n.url}", e)
+        for problem in refused:
+            self.server.last_error = problem
+            log.warning("%s", problem)
         self.nao, self.backend, self.version = nao, backend, nao.version
         self.server.backend = backend.name
         self.failures = 0

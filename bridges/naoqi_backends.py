@@ -245,19 +245,29 @@ def open_backend(nao: Naoqi, cfg: NaoqiConfig) -> Backend:
     return BACKENDS[choose_backend(cfg.backend, nao.version, nao.has("DCM"))](nao, cfg)
 
 
-def take_over(nao: Naoqi, cfg: NaoqiConfig, restore: dict) -> None:
+def take_over(nao: Naoqi, cfg: NaoqiConfig, restore: dict) -> list[str]:
     """Disable Autonomous Life / the fall manager if (and only if) the config says so,
-    remembering in `restore` what to put back on exit."""
+    remembering in `restore` what to put back on exit. Returns what NAOqi refused (a robot
+    whose settings forbid disabling the fall manager still gets a bridge, and a report)."""
+    refused = []
     if cfg.manage_autonomous_life and nao.has("ALAutonomousLife"):
-        state = nao.call("ALAutonomousLife", "getState")
-        if state != "disabled":
-            nao.call("ALAutonomousLife", "setState", "disabled")
-            restore.setdefault("autonomous_life", state)
-            log.info("Autonomous Life %s → disabled (restored on exit)", state)
-    if cfg.disable_fall_manager and nao.call("ALMotion", "getFallManagerEnabled"):
-        nao.call("ALMotion", "setFallManagerEnabled", False)
-        restore.setdefault("fall_manager", True)
-        log.info("fall manager disabled (re-enabled on exit)")
+        try:
+            state = nao.call("ALAutonomousLife", "getState")
+            if state != "disabled":
+                nao.call("ALAutonomousLife", "setState", "disabled")
+                restore.setdefault("autonomous_life", state)
+                log.info("Autonomous Life %s → disabled (restored on exit)", state)
+        except RuntimeError as e:
+            refused.append(f"naoqi.manage_autonomous_life: NAOqi refused: {e}")
+    if cfg.disable_fall_manager:
+        try:
+            if nao.call("ALMotion", "getFallManagerEnabled"):
+                nao.call("ALMotion", "setFallManagerEnabled", False)
+                restore.setdefault("fall_manager", True)
+                log.info("fall manager disabled (re-enabled on exit)")
+        except RuntimeError as e:
+            refused.append(f"naoqi.disable_fall_manager: NAOqi refused: {e}")
+    return refused
 
 
 def give_back(nao: Naoqi, restore: dict) -> None:

@@ -145,9 +145,10 @@ def test_almotion_bridge_ramps_stiffness_first_then_streams_then_holds_and_relax
     hold = after[-1]
     print(f"last target change {1000 * (hold[1] - t_last):.0f} ms after the last command "
           f"(watchdog 100 ms); {len(after)} setAngles after it")
-    assert len(after) <= 2 and hold[1] - t_last < 1.0
+    assert hold[1] - t_last < 1.0  # the last command(s) still in flight, then the hold
     np.testing.assert_allclose(hold[3]["angles"], s.inspect.state()["q"], atol=0.02)
     zero = next(c for c in stiff if c[1] > t_last and max(c[3]["values"]) == 0.0)
+    assert zero[1] - hold[1] > 0.5  # nothing sent to the joints while holding and relaxing
     print(f"stiffness 0 at {zero[1] - t_last:.3f} s after the last command "
           f"(watchdog 0.1 + relax_after 0.5 + ramp 0.3 = 0.9 s)")
     assert 0.6 <= zero[1] - t_last < 0.9 + 1.0

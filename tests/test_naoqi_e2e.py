@@ -3,7 +3,6 @@
 and asserted only with the acceptance bounds; exact figures live in docs/naoqi.md."""
 
 import json
-import os
 import signal
 import time
 
@@ -27,7 +26,7 @@ WATCHED = ("LShoulderPitch", "RShoulderPitch", "LHipPitch", "RHipPitch")
 def crawling(procs):
     """The whole stack, crawling. Yields a namespace of its parts; everything is stopped."""
     robot_name = f"e2e{free_port()}"
-    nao = vn.Process(free_port(), os.environ.get("CRAWLD_E2E_NAOQI", "2.8.6.23")).start()
+    nao = vn.Process(free_port(), "2.8.6.23").start()  # NAO V6: the almotion backend
     inspect = vn.Inspector(nao.url)
     ep_bridge, ep_daemon = endpoint(), endpoint()
     sets = ["--set", f"bridge.relax_after_s={RELAX_AFTER_S}",
@@ -128,7 +127,7 @@ def test_daemon_sigkill_freezes_targets_then_relaxes_while_the_bridge_keeps_runn
     print(f"\nSIGKILL → last joint target change after {1000 * frozen:.0f} ms, last setAngles "
           f"(hold) after {1000 * last_call:.0f} ms; stiffness 0 after {zero:.3f} s "
           f"(watchdog 0.1 + relax_after_s {RELAX_AFTER_S} + ramp {RELAX_RAMP_S})")
-    assert frozen < 0.3
+    assert frozen <= last_call < 0.3  # nothing at all is sent to the joints after 300 ms
     assert zero <= RELAX_AFTER_S + 1.0
     assert s.bridge.p.poll() is None
     st = s.bridge_status()
