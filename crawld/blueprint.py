@@ -19,11 +19,12 @@ TIMELINES = ("sim_time", "tick")
 
 def _trailing(seconds: float, rate_hz: float) -> list[rrb.VisibleTimeRange]:
     """The last `seconds` up to the time cursor, on both timelines."""
+    now = rrb.TimeRangeBoundary.cursor_relative()
     return [
-        rrb.VisibleTimeRange("sim_time", start=rrb.TimeRangeBoundary.cursor_relative(seconds=-seconds),
-                             end=rrb.TimeRangeBoundary.cursor_relative()),
-        rrb.VisibleTimeRange("tick", start=rrb.TimeRangeBoundary.cursor_relative(seq=-int(seconds * rate_hz)),
-                             end=rrb.TimeRangeBoundary.cursor_relative()),
+        rrb.VisibleTimeRange("sim_time", start=rrb.TimeRangeBoundary.cursor_relative(
+            seconds=-seconds), end=now),
+        rrb.VisibleTimeRange("tick", start=rrb.TimeRangeBoundary.cursor_relative(
+            seq=-int(seconds * rate_hz)), end=now),
     ]
 
 

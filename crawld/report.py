@@ -167,7 +167,8 @@ def fig3(data: dict[str, Series], out: Path) -> Path:
         ax.plot(cx.v[:half, i], cy.v[:half, i], color="0.75", lw=0.8, label="transient")
         ax.plot(cx.v[half:, i], cy.v[half:, i], color=COLORS[i], lw=1.4, label="after")
         ax.axhline(0, color="0.5", lw=0.6, ls=":")
-        ax.set(title=f"{limb}", xlabel="x", ylabel="y", aspect="equal")
+        ax.set(title=f"{limb}", xlabel="x", ylabel="y")
+        ax.set_aspect("equal", adjustable="datalim")
         ax.text(0.02, 0.97, "stance (y > 0)", transform=ax.transAxes, va="top", fontsize=8)
         ax.text(0.02, 0.03, "swing (y < 0)", transform=ax.transAxes, va="bottom", fontsize=8)
     fig.suptitle("CPG limit cycles, x versus y of each cell (cf. paper Fig 3)")
@@ -234,8 +235,9 @@ def fig9(data: dict[str, Series], lc: dict | None, out: Path) -> Path:
     if lc is not None:
         for k, (p, r) in enumerate(zip(lc["pitch_cycles"], lc["roll_cycles"])):
             pr.plot(p, r, color="#1f77b4", lw=0.5, alpha=0.4, label="cycles" if k == 0 else None)
-        pm, rm = np.append(lc["pitch_mean"], lc["pitch_mean"][0]), np.append(lc["roll_mean"], lc["roll_mean"][0])
-        pr.plot(pm, rm, color="red", lw=2.2, label="limit cycle (mean)")
+        pm, rm = lc["pitch_mean"], lc["roll_mean"]
+        pr.plot(np.append(pm, pm[0]), np.append(rm, rm[0]), color="red", lw=2.2,
+                label="limit cycle (mean)")
         for name, c in (("pitch", "#1f77b4"), ("roll", "#ff7f0e")):
             m, sd = lc[f"{name}_mean"], lc[f"{name}_cycles"].std(axis=0)
             m = m - m.mean()  # about its mean, so pitch (≈ 30° nose-up) and roll share an axis
@@ -292,7 +294,8 @@ def summary_md(rrd: str, res: dict, figs: list[Path]) -> str:
     for key in ("jitter_us", "compute_us"):
         if key in res:
             s = res[key]
-            rows.append((f"loop {key[:-3]} (logged ticks)", f"p50 {s['p50']} µs, p99 {s['p99']} µs, max {s['max']} µs"))
+            rows.append((f"loop {key[:-3]} (logged ticks)",
+                         f"p50 {s['p50']} µs, p99 {s['p99']} µs, max {s['max']} µs"))
     if "telemetry_drops" in res:
         rows.append(("telemetry drops", str(res["telemetry_drops"])))
     lines = ["# crawld run report", "", "| quantity | value |", "| --- | --- |"]

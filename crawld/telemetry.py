@@ -237,6 +237,7 @@ class Telemetry:
         for i, limb in enumerate(limbs):
             rec.log(PHASE.format(limb=limb), rr.LineStrips2D.from_fields(colors=[_COLORS[i]]),
                     static=True)  # colour only: static strips would shadow the temporal ones
+        rec.log(PITCH_ROLL, rr.LineStrips2D.from_fields(colors=[(188, 80, 144)]), static=True)
         for name in nao.NAMES:
             rec.log(JOINT.format(joint=name), rr.SeriesLines(
                 names=[f"{name} target", f"{name} measured"], widths=[1.0, 2.0]), static=True)

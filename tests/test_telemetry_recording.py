@@ -82,8 +82,9 @@ def test_saved_recording_verifies_and_holds_every_nth_tick_of_each_entity(tmp_pa
         np.testing.assert_allclose(data[e].t, expect_ticks / 100.0, atol=1e-9, err_msg=e)
     np.testing.assert_allclose(data[tm.CPG_X].v, [src[k].x for k in expect_ticks])
     np.testing.assert_allclose(data[tm.CPG_Y].v, [src[k].y for k in expect_ticks])
-    np.testing.assert_allclose(data[tm.PITCH].v[:, 0], [math.degrees(src[k].imu[1]) for k in expect_ticks])
-    np.testing.assert_allclose(data[tm.ROLL].v[:, 0], [math.degrees(src[k].imu[0]) for k in expect_ticks])
+    imu = np.degrees([src[k].imu for k in expect_ticks])
+    np.testing.assert_allclose(data[tm.PITCH].v[:, 0], imu[:, 1])
+    np.testing.assert_allclose(data[tm.ROLL].v[:, 0], imu[:, 0])
 
 
 def test_joint_transforms_turn_each_urdf_joint_by_its_measured_angle(tmp_path):
