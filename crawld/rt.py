@@ -63,6 +63,17 @@ def realtime_setup(loop_cfg) -> str:
     return "realtime: " + ", ".join(parts)
 
 
+def leave_realtime() -> None:
+    """Back to SCHED_OTHER and all CPUs for the calling thread. Threads inherit the policy and
+    affinity of the thread that starts them, so a helper thread started by the loop thread
+    after realtime_setup calls this first (lowering one's own policy is always allowed)."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        os.sched_setaffinity(0, range(os.cpu_count() or 1))
+    except (OSError, AttributeError):
+        pass
+
+
 class GcGuard:
     """Handle of `gc_guard`: `collect()` runs a full collection at a moment the caller knows is
     safe (a mode change, not a tick) and freezes the survivors again."""

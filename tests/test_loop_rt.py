@@ -18,7 +18,8 @@ from .conftest import ROOT
 CHILD = """
 import json, os, resource, sys
 from crawld.config import LoopConfig
-from crawld.rt import realtime_setup
+from crawld.rt import leave_realtime, realtime_setup
+import threading
 cfg = LoopConfig(**json.loads(sys.argv[1]))
 if sys.argv[2] == "unprivileged":
     resource.setrlimit(resource.RLIMIT_RTPRIO, (0, 0))
@@ -26,8 +27,14 @@ if sys.argv[2] == "unprivileged":
     if os.geteuid() == 0:  # root keeps CAP_SYS_NICE: become nobody to lose it
         os.setgroups([]); os.setgid(65534); os.setuid(65534)
 line = realtime_setup(cfg)
+helper = {}
+def run_helper():
+    helper["inherited"] = os.sched_getscheduler(0)
+    leave_realtime()
+    helper["after"] = (os.sched_getscheduler(0), sorted(os.sched_getaffinity(0)))
+t = threading.Thread(target=run_helper); t.start(); t.join()
 print(json.dumps({"line": line, "policy": os.sched_getscheduler(0),
-                  "cpus": sorted(os.sched_getaffinity(0))}))
+                  "cpus": sorted(os.sched_getaffinity(0)), "helper": helper}))
 """
 
 
@@ -48,7 +55,7 @@ def test_refusals_are_named_with_their_reason_in_one_line_and_nothing_raises():
     assert out["policy"] == os.SCHED_OTHER
 
 
-def test_granted_fifo_and_pinning_apply_to_the_calling_thread():
+def test_granted_fifo_and_pinning_apply_to_the_calling_thread_and_helpers_can_leave_them():
     if os.geteuid() != 0:
         pytest.skip("needs root (or CAP_SYS_NICE) to be granted SCHED_FIFO")
     out = _child({"rt_priority": 1, "cpu": 0}, "as-is")
@@ -57,6 +64,9 @@ def test_granted_fifo_and_pinning_apply_to_the_calling_thread():
     assert "SCHED_FIFO 1 granted" in out["line"] and "cpu 0 pinned" in out["line"]
     assert out["policy"] == os.SCHED_FIFO
     assert out["cpus"] == [0]
+    # A thread started afterwards inherits both; leave_realtime gives it back the normal ones.
+    assert out["helper"]["inherited"] == os.SCHED_FIFO
+    assert out["helper"]["after"] == [os.SCHED_OTHER, list(range(os.cpu_count()))]
 
 
 def test_nothing_configured_changes_nothing_and_says_so():

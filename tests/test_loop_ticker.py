@@ -32,7 +32,7 @@ def test_every_tick_wakes_at_or_after_its_deadline_on_the_absolute_grid():
 
 
 def test_a_tick_lasting_three_and_a_half_periods_counts_three_overruns_and_resumes_on_grid():
-    tk = Ticker(10.0, spin_us=300)  # 100 ms periods: the half period left is ample margin
+    tk = Ticker(5.0, spin_us=300)  # 200 ms periods: the half period left is ample margin
     k0 = tk.wait()
     before = tk.overruns
     _burn_until(tk.t0_ns + k0 * tk.period_ns + 35 * tk.period_ns // 10)
@@ -44,7 +44,7 @@ def test_a_tick_lasting_three_and_a_half_periods_counts_three_overruns_and_resum
 
 
 def test_missed_deadlines_are_skipped_not_bunched():
-    tk = Ticker(10.0, spin_us=300)
+    tk = Ticker(5.0, spin_us=300)
     start = time.monotonic_ns()
     tk.start(t0_ns=start - 25 * tk.period_ns // 10)  # 2.5 periods already gone
     k = tk.wait()

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import sys
 import time
 
 import numpy as np
@@ -49,7 +50,7 @@ def run_naive(rate_hz: float, n: int) -> dict:
 def main(args, cfg) -> int:
     seconds = 10.0 if args.seconds is None else args.seconds
     if not (math.isfinite(seconds) and 0 < seconds <= 86400):
-        print(f"--seconds {seconds!r}: must be > 0 and <= 86400")
+        print(f"--seconds {seconds!r}: must be > 0 and <= 86400", file=sys.stderr)
         return 1
     rate = cfg.loop.rate_hz
     n = max(1, round(seconds * rate))
