@@ -99,6 +99,8 @@ class LoopConfig(_Section):
     cpu: int = Field(-1, ge=-1, le=1023, description="pin the loop to this CPU, -1 = no")
     mlockall: bool = False
     gc_freeze: bool = Field(True, description="freeze and disable the GC inside the loop")
+    gil_switch_us: float = Field(200.0, ge=50, le=5000, description=(
+        "Python thread switch interval: how long the loop may wait for the GIL (default 5 ms)"))
 
 
 class DaemonConfig(_Section):

@@ -263,14 +263,9 @@ def main(args, cfg: Config) -> int:
     listen = args.listen or cfg.zenoh.listen
     connect = args.connect or (cfg.zenoh.connect or cfg.zenoh.bridge_listen)
     session = open_session(listen, connect, cfg.zenoh.config_file)
-    telemetry = None
-    spec = args.rerun or cfg.telemetry.rerun
-    if spec and spec != "off":
-        from crawld.telemetry import Telemetry
+    from crawld import telemetry as tm
 
-        telemetry = Telemetry(spec, cfg.telemetry, robot)
-        if telemetry.url:
-            print(f"rerun: {telemetry.url}", flush=True)
+    telemetry = tm.start(args.rerun or cfg.telemetry.rerun, cfg.telemetry, robot)
     d = Daemon(cfg, session, robot, lockstep=bool(getattr(args, "lockstep", False)),
                telemetry=telemetry)
     if cfg.daemon.autostart:

@@ -8,6 +8,7 @@ import ctypes
 import errno
 import gc
 import os
+import sys
 
 _MCL_CURRENT = 1
 _MCL_FUTURE = 2
@@ -60,6 +61,10 @@ def realtime_setup(loop_cfg) -> str:
     if loop_cfg.mlockall:
         parts.append(_mlockall())
     parts.append("gc frozen in the loop" if loop_cfg.gc_freeze else "gc left on")
+    # Other Python threads (zenoh callbacks, state, telemetry) hold the GIL for up to the
+    # switch interval before the waiting loop thread gets it back.
+    sys.setswitchinterval(loop_cfg.gil_switch_us / 1e6)
+    parts.append(f"GIL switch {loop_cfg.gil_switch_us:g} µs")
     return "realtime: " + ", ".join(parts)
 
 

@@ -15,6 +15,7 @@ import numpy as np
 from crawld import summary
 from crawld.config import Config
 from crawld.daemon import Daemon
+from crawld.rt import gc_guard, realtime_setup
 from crawld.zsession import free_port, open_session
 
 log = logging.getLogger("crawld.sim")
@@ -68,14 +69,10 @@ def run_sim(args, cfg: Config) -> dict:
     d_ep, b_ep = f"tcp/127.0.0.1:{p_daemon}", f"tcp/127.0.0.1:{p_bridge}"
     seed = args.seed if args.seed is not None else cfg.sim.seed
     lockstep = not args.realtime
-    telemetry = None
-    spec = args.rerun or cfg.telemetry.rerun
-    if spec and spec != "off":
-        from crawld.telemetry import Telemetry
+    from crawld import telemetry as tm
 
-        telemetry = Telemetry(spec, cfg.telemetry, robot)  # bad spec: ValueError before spawning
-        if telemetry.url:
-            print(f"rerun: {telemetry.url}", flush=True)
+    # a bad --rerun spec fails here, before anything is spawned
+    telemetry = tm.start(args.rerun or cfg.telemetry.rerun, cfg.telemetry, robot)
     bridge = spawn_bridge(args, robot, b_ep, d_ep, lockstep, seed)
     session = open_session([d_ep], [b_ep])
     d = None
@@ -98,8 +95,10 @@ def run_sim(args, cfg: Config) -> dict:
                         return
 
         d.on_tick.append(starter)
+        log.info(realtime_setup(cfg.loop))
         wall0 = time.perf_counter()
-        d.run(until=lambda dd: rec.i >= n_ticks or refused or bridge.poll() is not None)
+        with gc_guard(cfg.loop.gc_freeze):
+            d.run(until=lambda dd: rec.i >= n_ticks or refused or bridge.poll() is not None)
         wall = time.perf_counter() - wall0
         if refused:
             raise ValueError(refused[0])

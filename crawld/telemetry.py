@@ -370,3 +370,15 @@ class Telemetry:
             self._put(TORSO, [rr.TimeColumn("tick", sequence=tick[valid]),
                                      rr.TimeColumn("sim_time", duration=t[valid])],
                              rr.Points3D.columns(positions=P[valid, :3]))
+
+
+def start(spec: str | None, cfg: TelemetryConfig, robot: str = "nao") -> Telemetry | None:
+    """Telemetry for a --rerun SPEC (None/"off" → None), printing where a user can watch."""
+    if not spec or spec == "off":
+        return None
+    t = Telemetry(spec, cfg, robot)
+    if t.url:
+        print(f"rerun: web viewer {t.url}", flush=True)
+    if t.grpc_url:
+        print(f"rerun: native viewer: rerun {t.grpc_url}", flush=True)
+    return t
