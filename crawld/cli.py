@@ -80,6 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--backend", choices=["auto", "almotion", "dcm"])
 
     p = sub.add_parser("ctl", help="command a running daemon")
+    _common(p)
     p.add_argument("--robot", metavar="R", default="nao")
     p.add_argument("--connect", metavar="EP", action="append")
     p.add_argument("--timeout", type=float, default=2.0, help="seconds to wait for the daemon")

@@ -27,6 +27,7 @@ from crawld.zsession import control_publisher, open_session, reply_json
 log = logging.getLogger("crawld.daemon")
 
 CMD_FIELDS = ("speed", "turn", "gait", "mode")
+LOCKSTEP_TIMEOUT_S = 2.0
 
 
 def daemon_keys(robot: str) -> dict[str, str]:
@@ -64,6 +65,7 @@ class Daemon:
         self._mode_seen, self.mode_since = self.ctl.mode, time.monotonic()
         self.stop = threading.Event()
         self.stalled = False
+        self._state_thread: threading.Thread | None = None
         self._pub = control_publisher(session, self.bkeys["command"])
         self._state_pub = session.declare_publisher(self.keys["state"])
         self._ents = [
@@ -146,6 +148,9 @@ class Daemon:
         reply_json(query, self.status())
 
     def _state_loop(self) -> None:
+        from crawld.rt import leave_realtime
+
+        leave_realtime()  # started by the loop thread: do not inherit its SCHED_FIFO / CPU
         period = 1.0 / self.cfg.daemon.state_hz
         while not self.stop.wait(period):
             st = self.status()
@@ -163,8 +168,11 @@ class Daemon:
 
     # --- the control loop -----------------------------------------------------------------
     def _next_sensor(self, last_seq: int) -> protocol.Sensor | None:
-        """Lockstep: wait for a sample newer than last_seq (None on bridge timeout)."""
-        deadline = time.monotonic() + self.cfg.daemon.bridge_timeout_ms / 1000.0
+        """Lockstep: wait for a sample newer than last_seq (None on bridge timeout). Sim time
+        is virtual here, so a busy machine may delay a step: allow at least LOCKSTEP_TIMEOUT_S
+        (a dead bridge is still seen at once through its liveliness token)."""
+        timeout = max(self.cfg.daemon.bridge_timeout_ms / 1000.0, LOCKSTEP_TIMEOUT_S)
+        deadline = time.monotonic() + timeout
         with self._cond:
             while self._sensor is None or self._sensor.seq == last_seq:
                 left = deadline - time.monotonic()
@@ -212,8 +220,11 @@ class Daemon:
 
     def run(self, until=None) -> None:
         """Tick until stop is set (or until(daemon) returns True)."""
-        threading.Thread(target=self._state_loop, name="crawld-state", daemon=True).start()
-        self.notifier.ready()
+        if self._state_thread is None:
+            self._state_thread = threading.Thread(target=self._state_loop, name="crawld-state",
+                                                  daemon=True)
+            self._state_thread.start()
+            self.notifier.ready()
         timeout = self.cfg.daemon.bridge_timeout_ms / 1000.0
         last_seq = -1
         while not self.stop.is_set() and not (until and until(self)):

@@ -72,7 +72,8 @@ def run_sim(args, cfg: Config) -> dict:
     from crawld import telemetry as tm
 
     # a bad --rerun spec fails here, before anything is spawned
-    telemetry = tm.start(args.rerun or cfg.telemetry.rerun, cfg.telemetry, robot)
+    telemetry = tm.start(args.rerun or cfg.telemetry.rerun, cfg.telemetry, robot,
+                         lossless=not args.realtime)
     bridge = spawn_bridge(args, robot, b_ep, d_ep, lockstep, seed)
     session = open_session([d_ep], [b_ep])
     d = None

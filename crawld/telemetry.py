@@ -133,8 +133,11 @@ class _Model:
 class Telemetry:
     """Rerun sink for the control loop; see the module docstring. spec: SPEC_FORMS."""
 
-    def __init__(self, spec: str, cfg, robot: str = "nao"):
+    def __init__(self, spec: str, cfg, robot: str = "nao", lossless: bool = False):
         self.kind, self.target = parse_spec(spec)
+        # lossless: a full queue makes log() wait instead of dropping. Only for lockstep sims,
+        # whose time is virtual: waiting slows the wall clock, not the robot.
+        self.lossless = lossless
         self.cfg = cfg
         self.robot = robot
         self.drops = 0  # records/events not enqueued (queue full)
@@ -176,6 +179,8 @@ class Telemetry:
             n = self._n
             self._n = n + 1
             if n % self._every == 0:
+                while self.lossless and len(q) >= self._cap and self._thread.is_alive():
+                    time.sleep(0.001)
                 if len(q) < self._cap:
                     q.append(rec)
                 else:
@@ -372,11 +377,12 @@ class Telemetry:
                              rr.Points3D.columns(positions=P[valid, :3]))
 
 
-def start(spec: str | None, cfg: TelemetryConfig, robot: str = "nao") -> Telemetry | None:
+def start(spec: str | None, cfg: TelemetryConfig, robot: str = "nao",
+          lossless: bool = False) -> Telemetry | None:
     """Telemetry for a --rerun SPEC (None/"off" → None), printing where a user can watch."""
     if not spec or spec == "off":
         return None
-    t = Telemetry(spec, cfg, robot)
+    t = Telemetry(spec, cfg, robot, lossless)
     if t.url:
         print(f"rerun: web viewer {t.url}", flush=True)
     if t.grpc_url:
