@@ -66,6 +66,7 @@ class Daemon:
         self.stop = threading.Event()
         self.stalled = False
         self._state_thread: threading.Thread | None = None
+        self._closed = threading.Event()  # ends the state thread (stop alone may be re-armed)
         self._pub = control_publisher(session, self.bkeys["command"])
         self._state_pub = session.declare_publisher(self.keys["state"])
         self._ents = [
@@ -152,7 +153,7 @@ class Daemon:
 
         leave_realtime()  # started by the loop thread: do not inherit its SCHED_FIFO / CPU
         period = 1.0 / self.cfg.daemon.state_hz
-        while not self.stop.wait(period):
+        while not self._closed.wait(period):
             st = self.status()
             with self.lock:
                 st["cpg"] = {"x": self.ctl.cpg.x.round(4).tolist(), "y": self.ctl.cpg.y.round(4).tolist()}
@@ -257,6 +258,7 @@ class Daemon:
 
     def close(self) -> None:
         self.stop.set()
+        self._closed.set()
         for e in self._ents:
             try:
                 e.undeclare()
