@@ -235,6 +235,8 @@ class NaoqiBridge:
                     self.tick(now)
                     self.tick_rate.add(now)
                 except Exception as e:  # qi raises RuntimeError for every transport failure
+                    if not isinstance(e, (RuntimeError, TimeoutError)):
+                        log.exception("bridge tick failed")  # a bug: visible, yet still safe
                     self._lost(now, e)
             deadline += self.period
             left = deadline - time.monotonic()

@@ -75,6 +75,17 @@ class _AuthenticatorFactory:
         return _Authenticator(self.user, self.password)
 
 
+def _vector(values, n: int, what: str) -> np.ndarray:
+    """n finite numbers from a NAOqi answer, or RuntimeError (an unusable robot reading)."""
+    try:
+        v = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        v = None
+    if v is None or v.shape != (n,) or not np.all(np.isfinite(v)):
+        raise RuntimeError(f"NAOqi answered {what} with {values!r}: expected {n} finite numbers")
+    return v
+
+
 @dataclass
 class Reading:
     q: np.ndarray
@@ -171,11 +182,11 @@ class ALMotionBackend(Backend):
         angles = n.start("ALMotion", "getAngles", self.NAMES, True)
         stiff = n.start("ALMotion", "getStiffnesses", self.NAMES)
         mem = self._memory(IMU_KEYS + [BATTERY_KEY])
-        m = n.wait(mem)
-        return Reading(q=np.asarray(n.wait(angles), dtype=float),
-                       stiffness=np.asarray(n.wait(stiff), dtype=float),
-                       imu=np.asarray(m[:9], dtype=float), battery=float(m[9]),
-                       robot_time=time.monotonic() - self.t0)
+        m = _vector(n.wait(mem), 10, "ALMemory.getListData(IMU, battery)")
+        k = robot.N_JOINTS
+        return Reading(q=_vector(n.wait(angles), k, "ALMotion.getAngles"),
+                       stiffness=_vector(n.wait(stiff), k, "ALMotion.getStiffnesses"),
+                       imu=m[:9], battery=float(m[9]), robot_time=time.monotonic() - self.t0)
 
     def send_positions(self, q: np.ndarray, fraction: float) -> None:
         self._pending.append(self.nao.start("ALMotion", "setAngles", self.NAMES, q.tolist(),
@@ -205,12 +216,11 @@ class DcmBackend(Backend):
         asked = time.monotonic()  # the DCM read its clock after this: later targets, not earlier
         t = n.start("DCM", "getTime", 0)
         mem = self._memory(POSITION_KEYS + HARDNESS_KEYS + IMU_KEYS + [BATTERY_KEY])
-        m = n.wait(mem)
-        self._dcm_ms, self._read_at = int(n.wait(t)), asked
         k = robot.N_JOINTS
-        self._q = np.asarray(m[:k], dtype=float)
-        return Reading(q=self._q.copy(), stiffness=np.asarray(m[k:2 * k], dtype=float),
-                       imu=np.asarray(m[2 * k:2 * k + 9], dtype=float),
+        m = _vector(n.wait(mem), 2 * k + 10, "ALMemory.getListData(joints, IMU, battery)")
+        self._dcm_ms, self._read_at = int(n.wait(t)), asked
+        self._q = m[:k]
+        return Reading(q=self._q.copy(), stiffness=m[k:2 * k], imu=m[2 * k:2 * k + 9],
                        battery=float(m[2 * k + 9]), robot_time=self._dcm_ms / 1000.0)
 
     def _when(self) -> int:

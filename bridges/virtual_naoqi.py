@@ -213,10 +213,6 @@ class ALMotion:
     def __init__(self, nao: VirtualNao):
         self.nao, self.body = nao, nao.body
 
-    @qi.bind(qi.String, [])
-    def version(self):
-        return self.nao.version
-
     @qi.bind(qi.Void, [qi.Dynamic, qi.Dynamic])
     def setStiffnesses(self, names, stiffnesses):
         idx = resolve(names)
