@@ -124,6 +124,9 @@ def build_parser() -> argparse.ArgumentParser:
         b.add_argument("--seconds", type=float)
         b.add_argument("--minutes", type=float)
         b.add_argument("--json", action="store_true")
+        if kind == "loop":
+            b.add_argument("--rerun", metavar="SPEC",
+                           help="also measure the loop with this telemetry against off")
     return ap
 
 

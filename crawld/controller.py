@@ -25,7 +25,8 @@ log = logging.getLogger("crawld.controller")
 MODES = ("idle", "posture", "crawling", "paused", "resting", "fault")
 FALL_HOLD_S = 0.5  # after a fall: hold the joints this long, then relax
 FALL_RELAX_S = 1.0
-UPRIGHT_MARGIN = 0.5  # upright again only within half the fall limits (hysteresis)
+UPRIGHT_MARGIN = 0.5
+LIMP = 0.05  # stiffness at or below which a joint is treated as limp  # upright again only within half the fall limits (hysteresis)
 
 
 def _smooth(u: float) -> float:
@@ -173,6 +174,8 @@ class Controller:
         self.engage = _ramp(self.engage, 1.0 if crawling else 0.0, 1.0, dt)
 
         if m == "idle":
+            if np.all(s.stiffness <= LIMP):  # a limp robot may be moved by hand: follow it
+                self._from_q, self._from_s = s.q.copy(), s.stiffness.copy()
             return self._from_q, self._from_s
         if m == "posture":
             u = _smooth(t / cfg.daemon.posture_s)

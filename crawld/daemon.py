@@ -54,6 +54,8 @@ class Daemon:
         self.ticker = ExternalTicker(cfg.loop.rate_hz, None) if lockstep else Ticker(
             cfg.loop.rate_hz, cfg.loop.spin_us)
         self.notifier = Notifier()
+        if telemetry is not None and isinstance(self.ticker, Ticker):
+            telemetry.gate = self.ticker.quiet_gate()
         self.on_tick = []  # hooks f(daemon, sensor, q, stiffness) — `crawld sim` records here
         self._cond = threading.Condition()
         self._sensor: protocol.Sensor | None = None
@@ -142,8 +144,18 @@ class Daemon:
             "bridge": {"connected": connected, "age_ms": None if age is None else round(age, 1),
                        "alive": self._bridge_alive, "sensors_refused": self.sensors_refused},
             "loop": self.ticker.summary(),
+            "sensors": self._sensor_view(),
             "telemetry_drops": getattr(self.telemetry, "drops", 0),
         }
+
+    def _sensor_view(self) -> dict | None:
+        """The last measured sample, for status (joint order: crawld.robot.NAMES)."""
+        s = self._sensor
+        if s is None:
+            return None
+        return {"seq": s.seq, "sim_time": round(s.sim_time, 4), "q": s.q.round(4).tolist(),
+                "stiffness": s.stiffness.round(3).tolist(),
+                "imu_angle": s.imu_angle.round(4).tolist(), "battery": round(s.battery, 3)}
 
     def _on_status(self, query: zenoh.Query) -> None:
         reply_json(query, self.status())

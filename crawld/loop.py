@@ -184,6 +184,28 @@ class Ticker(_Ticks):
         return k
 
 
+    def quiet_gate(self, before_us: float = 600.0, after_us: float = 800.0):
+        """A function for helper threads to call before each slice of GIL-holding work: it
+        returns at once in the quiet part of the period and otherwise sleeps (GIL released)
+        past the loop's busy window [deadline − before_us, deadline + after_us]. Python runs one
+        thread at a time, so this keeps telemetry from delaying the wake-up or the tick."""
+        before, after = int(before_us * 1000), int(after_us * 1000)
+
+        def gate() -> None:
+            while True:
+                last = self.deadline_ns
+                now = time.monotonic_ns()
+                if last is None or now - last > 3 * self.period_ns:
+                    return  # loop not running (or stalled): nothing to protect
+                nxt = last + self.period_ns
+                if last + after <= now < nxt - before:
+                    return
+                wake = last + after if now < last + after else nxt + after
+                time.sleep(max(0, wake - now) / 1e9)
+
+        return gate
+
+
 class ExternalTicker(_Ticks):
     """Lockstep: no deadlines, the caller ticks when its external event (the sim's sample)
     arrives, like use_sim_time. No jitter is recorded and overruns stay 0."""

@@ -138,6 +138,7 @@ class Telemetry:
         # lossless: a full queue makes log() wait instead of dropping. Only for lockstep sims,
         # whose time is virtual: waiting slows the wall clock, not the robot.
         self.lossless = lossless
+        self.gate = None  # optional callable run before each Rerun call (drain thread)
         self.cfg = cfg
         self.robot = robot
         self.drops = 0  # records/events not enqueued (queue full)
@@ -345,6 +346,8 @@ class Telemetry:
                                  joint.compute_transform_columns(QM[:, i], clamp=False))
 
     def _put(self, path: str, idx, columns) -> None:
+        if self.gate is not None:
+            self.gate()  # stay out of the control loop's busy window (crawld.loop.quiet_gate)
         self._rec.send_columns(path, idx, columns)
         # Hand the GIL over between entities: a control thread waiting for it then waits at
         # most one send_columns call, not the interpreter's 5 ms switch interval.

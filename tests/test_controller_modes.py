@@ -132,3 +132,17 @@ def test_bridge_loss_faults_and_start_is_refused_until_samples_return():
     assert c.mode == "fault"  # no automatic restart
     c.command("mode", "start")
     assert c.mode == "posture"
+
+
+def test_idle_follows_a_limp_robot_moved_by_hand_but_holds_a_stiff_one():
+    c = Controller(Config())
+    q0 = posture.crawl()
+    c.update(sample(q0, stiffness=0.0), DT)
+    moved = q0.copy()
+    moved[robot.INDEX["LShoulderPitch"]] += 0.3
+    q, _ = c.update(sample(moved, stiffness=0.0), DT)
+    assert q[robot.INDEX["LShoulderPitch"]] > q0[robot.INDEX["LShoulderPitch"]] + 0.05
+    c2 = Controller(Config())
+    c2.update(sample(q0, stiffness=1.0), DT)
+    q, _ = c2.update(sample(moved, stiffness=1.0), DT)
+    np.testing.assert_allclose(q, q0)

@@ -21,15 +21,44 @@ def _us(samples_ns: np.ndarray) -> dict:
             "max": round(float(samples_ns.max()) / 1e3, 2)}
 
 
-def run_ticker(rate_hz: float, spin_us: float, n: int) -> dict:
-    """The daemon's loop shape with an empty tick body: n deadlines of the grid."""
+def run_ticker(rate_hz: float, spin_us: float, n: int, telemetry=None) -> dict:
+    """The daemon's loop shape: n deadlines of the grid. With telemetry, each tick logs one
+    record through the real Telemetry.log path (as the daemon does), else the body is empty."""
+    from crawld.telemetry import TickRecord
+
     ticker = Ticker(rate_hz, spin_us, stats=None)
+    if telemetry is not None:
+        telemetry.gate = ticker.quiet_gate()
+    z4, z26 = np.zeros(4), np.zeros(26)
     k = 0
     while k < n:
         k = ticker.wait()
         ticker.mark_compute_start()
+        if telemetry is not None:
+            telemetry.log(TickRecord(
+                tick=k, t=k / rate_hz, x=z4 + math.cos(k / 50), y=z4 + math.sin(k / 50),
+                q_target=z26, q_meas=z26, imu=np.zeros(3), pose=np.array([0, 0, .2, 0, 0, 0, 1.0]),
+                pose_valid=True, speed_cmd=1.0, turn_cmd=0.0, speed=1.0, turn=0.0, jitter_us=0.0,
+                compute_us=0.0, mode="crawling"))
         ticker.mark_compute_end()
     return ticker.summary()
+
+
+def run_telemetry_pair(cfg, spec: str, n: int) -> dict:
+    """Loop jitter with Rerun telemetry `spec` against telemetry off, same body, same run."""
+    from crawld.telemetry import Telemetry
+
+    rate, spin = cfg.loop.rate_hz, cfg.loop.spin_us
+    off = run_ticker(rate, spin, n, Telemetry("off", cfg.telemetry))
+    tel = Telemetry(spec, cfg.telemetry)
+    try:
+        on = run_ticker(rate, spin, n, tel)
+    finally:
+        tel.close()
+    p_off, p_on = off["jitter_us"]["p99"], on["jitter_us"]["p99"]
+    return {"spec": spec, "off_jitter_us": off["jitter_us"], "on_jitter_us": on["jitter_us"],
+            "off_overruns": off["overruns"], "on_overruns": on["overruns"], "drops": tel.drops,
+            "p99_ratio_on_vs_off": round(p_on / p_off, 3) if p_off else None}
 
 
 def run_naive(rate_hz: float, n: int) -> dict:
@@ -62,6 +91,7 @@ def main(args, cfg) -> int:
         real = run_ticker(rate, cfg.loop.spin_us, n)
         print(f"naive time.sleep loop: {n} ticks ...", flush=True)
         naive = run_naive(rate, n)
+        rerun = run_telemetry_pair(cfg, args.rerun, n) if getattr(args, "rerun", None) else None
     j, b = real["jitter_us"], naive["jitter_us"]
     print(f"Ticker jitter us   p50 {j['p50']:8.2f}  p99 {j['p99']:8.2f}  max {j['max']:9.2f}"
           f"  overruns {real['overruns']}")
@@ -80,6 +110,11 @@ def main(args, cfg) -> int:
         "baseline_drift_ms": naive["drift_ms"],
         "loadavg_1m": round(load[0], 2),
     }
+    if rerun is not None:
+        print(f"telemetry {rerun['spec']}: p99 {rerun['on_jitter_us']['p99']} us vs off "
+              f"{rerun['off_jitter_us']['p99']} us (ratio {rerun['p99_ratio_on_vs_off']}), "
+              f"overruns {rerun['on_overruns']} vs {rerun['off_overruns']}, drops {rerun['drops']}")
+        out["rerun"] = rerun
     if args.json:
         print(json.dumps(out))
     return 0
