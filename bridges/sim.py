@@ -178,6 +178,13 @@ def main(args, cfg: Config) -> int:
             log.error("--gui needs a display (DISPLAY is unset); running headless instead")
             args.gui = False
     world = SimWorld(cfg, seed=seed, gui=args.gui) if args.gui else SimWorld(cfg, seed=seed)
+    if not args.lockstep:
+        from crawld.rt import realtime_setup
+
+        # The sim stands in for the robot's own real-time loop. Under load SCHED_OTHER left
+        # 100-200 ms gaps in the sensor stream (past daemon.bridge_timeout_ms); set before the
+        # session opens so zenoh's threads share the policy (no priority inversion on the GIL).
+        log.info(realtime_setup(cfg.loop))
     session = open_session(listen, connect, cfg.zenoh.config_file)
     holder: dict = {}
     server = BridgeServer(session, robot, "sim", status_extra=lambda: holder["b"].status())
