@@ -13,6 +13,10 @@ from crawld.zsession import open_session
 from .conftest import endpoint, run_cli, wait_for
 
 ROBOT = "e2e"
+# The robot default is 100 ms; a test box shared with other CPU-heavy tests can starve the
+# realtime PyBullet bridge for longer than that. Loss of the bridge process itself is caught
+# at once through its liveliness token, whatever this is.
+TIMEOUT = ("--set", "daemon.bridge_timeout_ms=400")
 
 
 def ctl(d_ep, *args, timeout=2.0):
@@ -25,12 +29,27 @@ def status(d_ep) -> dict:
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
+def wait_mode(d_ep, mode: str, timeout: float = 20) -> dict:
+    seen = []
+
+    def reached():
+        st = status(d_ep)
+        seen.append((st["mode"], st["fault"]))
+        return st if st["mode"] == mode else None
+
+    try:
+        return wait_for(reached, timeout=timeout, every=0.1, what=mode)
+    except AssertionError as e:
+        raise AssertionError(f"{e}; modes seen: {sorted(set(seen))}") from None
+
+
 @pytest.fixture
 def stack(procs):
     d_ep, b_ep = endpoint(), endpoint()
     bridge = procs("bridge", "sim", "--realtime", "--robot", ROBOT, "--listen", b_ep,
                    "--connect", d_ep)
-    daemon = procs("run", "--bridge", "sim", "--robot", ROBOT, "--listen", d_ep, "--connect", b_ep)
+    daemon = procs("run", "--bridge", "sim", "--robot", ROBOT, "--listen", d_ep, "--connect", b_ep,
+                   *TIMEOUT)
     wait_for(lambda: ctl(d_ep, "status", "--json").returncode == 0
              and status(d_ep)["bridge"]["connected"], timeout=60, every=0.2,
              what="daemon with a connected bridge")
@@ -40,7 +59,7 @@ def stack(procs):
 def test_start_crawls_and_speed_turn_show_in_status_and_bad_commands_change_nothing(stack):
     d = stack["d_ep"]
     assert ctl(d, "start").returncode == 0
-    wait_for(lambda: status(d)["mode"] == "crawling", timeout=20, every=0.2, what="crawling")
+    wait_mode(d, "crawling")
     assert ctl(d, "speed", "1.5").returncode == 0
     assert ctl(d, "turn", "-0.5").returncode == 0
     st = status(d)
@@ -72,11 +91,10 @@ def test_start_crawls_and_speed_turn_show_in_status_and_bad_commands_change_noth
 def test_bridge_killed_faults_quickly_and_a_restarted_bridge_crawls_again(stack):
     d = stack["d_ep"]
     assert ctl(d, "start").returncode == 0
-    wait_for(lambda: status(d)["mode"] == "crawling", timeout=20, every=0.2, what="crawling")
+    wait_mode(d, "crawling")
     killed_at = time.monotonic()
     stack["bridge"].kill()
-    st = wait_for(lambda: (lambda s: s if s["mode"] == "fault" else None)(status(d)),
-                  timeout=5, every=0.02, what="fault")
+    st = wait_mode(d, "fault", timeout=5)
     assert st["fault"] == "bridge lost" and not st["bridge"]["connected"]
     detected = st["mode_since"] - killed_at
     print(f"bridge loss detected {detected * 1000:.0f} ms after SIGKILL")
@@ -86,13 +104,13 @@ def test_bridge_killed_faults_quickly_and_a_restarted_bridge_crawls_again(stack)
                    "--connect", d)
     wait_for(lambda: status(d)["bridge"]["connected"], timeout=60, every=0.2, what="reconnect")
     assert ctl(d, "start").returncode == 0
-    wait_for(lambda: status(d)["mode"] == "crawling", timeout=20, every=0.2, what="crawling again")
+    wait_mode(d, "crawling")
 
 
 def test_sigterm_rests_then_exits_zero_within_5_s(stack):
     d = stack["d_ep"]
     assert ctl(d, "start").returncode == 0
-    wait_for(lambda: status(d)["mode"] == "crawling", timeout=20, every=0.2, what="crawling")
+    wait_mode(d, "crawling")
     s = open_session([], [d])
     modes = []
     sub = s.declare_subscriber(f"crawl/{ROBOT}/state",

@@ -70,8 +70,10 @@ def test_granted_fifo_and_pinning_apply_to_the_calling_thread_and_helpers_can_le
 
 
 def test_nothing_configured_changes_nothing_and_says_so():
-    line = realtime_setup(LoopConfig(rt_priority=0, cpu=-1, mlockall=False, gc_freeze=False))
-    assert line == "realtime: SCHED_OTHER (rt_priority 0), gc left on"
+    line = realtime_setup(LoopConfig(rt_priority=0, cpu=-1, mlockall=False, gc_freeze=False,
+                                     gil_switch_us=5000))
+    assert line == "realtime: SCHED_OTHER (rt_priority 0), gc left on, GIL switch 5000 µs"
+    assert sys.getswitchinterval() == pytest.approx(0.005)
     assert os.sched_getscheduler(0) == os.SCHED_OTHER
 
 
