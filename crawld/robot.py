@@ -84,7 +84,7 @@ def side(limb_or_joint: str) -> str:
 
 def clip_to_limits(q: np.ndarray) -> np.ndarray:
     """Joint vector clipped into NAO's published range."""
-    return np.clip(q, LOWER, UPPER)
+    return np.minimum(np.maximum(q, LOWER), UPPER)
 
 
 def vector(values: dict[str, float], default: float = 0.0) -> np.ndarray:
