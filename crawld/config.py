@@ -58,8 +58,12 @@ class ExtendedConfig(_Section):
     gamma: float = Field(0.1, ge=0, le=10, description="eq 8: elbow Gaussian amplitude")
     tau: float = Field(2.0, gt=0, le=100, description="eq 8: elbow Gaussian width")
     elbow_gain: float = Field(9.0, ge=0, le=100, description="rad of ElbowRoll per unit eq 8")
-    shoulder_roll_amp: float = Field(0.0, ge=0, le=0.5, description="ShoulderRoll lift in swing")
+    shoulder_roll_amp: float = Field(0.0, ge=0, le=0.5, description="ShoulderRoll amplitude, rad")
+    shoulder_roll_phase: Literal["swing", "x", "y"] = Field(
+        "swing", description="ShoulderRoll follows max(0,−y), x or y of its arm cell")
     hip_roll_amp: float = Field(0.2, ge=0, le=0.25, description="HipRoll amplitude (Al=Ar)")
+    hip_roll_phase: Literal["swing", "x", "y"] = Field(
+        "swing", description="HipRoll follows max(0,−y), x or y of its leg cell")
 
 
 class TurnConfig(_Section):

@@ -1,0 +1,160 @@
+"""`crawld sweep`: a speed × turn grid of lockstep PyBullet runs in parallel processes.
+
+Each grid point is one crawld.evaluate run (the `crawld sim` control path without zenoh, same
+result for the same seed, cfg.sim.seed) of --seconds. Speeds are not limited to the command
+range: the sweep is how that range is measured. Writes into --out:
+  sweep.csv             one row per point (the summary fields plus turn rate, period, duty,
+                        phase-lag error and the pitch/roll limit-cycle variation)
+  speed_vs_omega.png    steady speed against the stance frequency ω_stance/2π, one line per turn
+  turn_rate_vs_turn.png turn rate against the turn command, one line per speed
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import multiprocessing
+import sys
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
+
+from crawld.config import Config
+
+COLUMNS = ("speed", "turn", "omega_stance", "omega_swing", "seed", "seconds", "distance_m",
+           "lateral_m", "heading_change_deg", "steady_speed_mps", "turn_rate_dps", "fell",
+           "max_roll_deg", "lag_RArm", "lag_LLeg", "lag_RLeg", "lag_error_deg", "period_s",
+           "duty", "pitch_variation", "roll_variation")
+
+
+def parse_list(text: str, name: str, lo: float, hi: float, lo_open: bool = False) -> list[float]:
+    """'0.5,1,1.5' → [0.5, 1.0, 1.5]; every value finite and in range, else ValueError naming
+    the option."""
+    allowed = f"comma-separated numbers in {'(' if lo_open else '['}{lo:g}, {hi:g}]"
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ValueError(f"--{name} {text!r}: allowed: {allowed}") from None
+    bad = [v for v in values if not (math.isfinite(v) and (lo < v if lo_open else lo <= v) and v <= hi)]
+    if not values or bad:
+        raise ValueError(f"--{name} {text!r}: allowed: {allowed}")
+    return values
+
+
+def point(cfg: Config, speed: float, turn: float, seconds: float) -> dict:
+    """One grid point: a lockstep run and its row of COLUMNS."""
+    from crawld import evaluate, gaits, phase, summary
+
+    run = evaluate.run(cfg, seconds, speed=speed, turn=turn)
+    s, t, y = run.summary, run.t, run.y
+    half = len(t) // 2
+    hd = np.unwrap(summary.heading(run.pose[:, 3:7]))
+    lags = s["phase_lags_deg"]
+    row = {
+        "speed": speed, "turn": turn,
+        "omega_stance": speed * cfg.cpg.omega_stance, "omega_swing": speed * cfg.cpg.omega_swing,
+        "seed": s["seed"], "seconds": seconds,
+        **{k: s[k] for k in ("distance_m", "lateral_m", "heading_change_deg", "steady_speed_mps",
+                             "fell", "max_roll_deg")},
+        "turn_rate_dps": math.degrees(hd[-1] - hd[half]) / (t[-1] - t[half]),
+        **{f"lag_{k}": lags.get(k, math.nan) for k in ("RArm", "LLeg", "RLeg")},
+        "lag_error_deg": phase.lag_error(lags, gaits.expected_lags(cfg.cpg.gait)) if lags else math.nan,
+        "period_s": phase.period(t, y[:, 0], since=t[half]),
+        "duty": phase.duty_factor(t, y[:, 0], since=t[half]),
+        "pitch_variation": math.nan, "roll_variation": math.nan,
+    }
+    try:
+        lc = run.limit_cycle(skip_s=min(10.0, seconds / 3))
+        row["pitch_variation"], row["roll_variation"] = lc["pitch_variation"], lc["roll_variation"]
+    except ValueError:
+        pass  # fewer than two whole cycles (stalled or fallen): no limit cycle
+    return row
+
+
+def _job(args) -> dict:
+    return point(*args)
+
+
+def write_csv(rows: list[dict], path: Path) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=COLUMNS)
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (round(v, 5) if isinstance(v, float) else v) for k, v in r.items()})
+
+
+def plot(rows: list[dict], out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = []
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for turn in sorted({r["turn"] for r in rows}):
+        rs = sorted((r for r in rows if r["turn"] == turn), key=lambda r: r["speed"])
+        f = [r["omega_stance"] / (2 * math.pi) for r in rs]
+        ax.plot(f, [r["steady_speed_mps"] for r in rs], "o-", label=f"turn {turn:+g}")
+        fell = [(fi, r["steady_speed_mps"]) for fi, r in zip(f, rs) if r["fell"]]
+        if fell:
+            ax.plot(*zip(*fell), "kx", ms=10)
+    ax.axhline(0, color="0.6", lw=0.8)
+    ax.set_xlabel("ω_stance / 2π (Hz)")
+    ax.set_ylabel("steady speed (m/s)")
+    ax.set_title("Speed vs ω (× = fell)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    paths.append(out / "speed_vs_omega.png")
+    fig.savefig(paths[-1], dpi=100)
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for speed in sorted({r["speed"] for r in rows}):
+        rs = sorted((r for r in rows if r["speed"] == speed), key=lambda r: r["turn"])
+        ax.plot([r["turn"] for r in rs], [r["turn_rate_dps"] for r in rs], "o-",
+                label=f"speed {speed:g}")
+    ax.axhline(0, color="0.6", lw=0.8)
+    ax.set_xlabel("turn command (+1 = full left)")
+    ax.set_ylabel("turn rate, second half (°/s, left +)")
+    ax.set_title("Turn rate vs turn")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    paths.append(out / "turn_rate_vs_turn.png")
+    fig.savefig(paths[-1], dpi=100)
+    plt.close(fig)
+    return paths
+
+
+def main(args, cfg: Config) -> int:
+    from tqdm import tqdm
+
+    try:
+        speeds = parse_list(args.speeds, "speeds", 0.0, 10.0, lo_open=True)
+        turns = parse_list(args.turns, "turns", -1.0, 1.0)
+        if not (math.isfinite(args.seconds) and 2.0 <= args.seconds <= 3600):
+            raise ValueError(f"--seconds {args.seconds}: allowed: 2 to 3600")
+        if not 1 <= args.jobs <= 64:
+            raise ValueError(f"--jobs {args.jobs}: allowed: 1 to 64")
+    except ValueError as e:
+        print(f"crawld sweep: {e}", file=sys.stderr)
+        return 1
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    grid = [(cfg, s, t, args.seconds) for s in speeds for t in turns]
+    rows = []
+    # spawn: workers start clean (no inherited threads or PyBullet state)
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(args.jobs, len(grid)), mp_context=ctx) as ex:
+        futures = [ex.submit(_job, g) for g in grid]
+        for fut in tqdm(as_completed(futures), total=len(futures), desc="sweep", unit="run",
+                        file=sys.stderr):
+            rows.append(fut.result())
+    rows.sort(key=lambda r: (r["speed"], r["turn"]))
+    write_csv(rows, out / "sweep.csv")
+    figs = plot(rows, out)
+    for r in rows:
+        print(f"speed {r['speed']:g} turn {r['turn']:+g}: {r['steady_speed_mps']:+.3f} m/s, "
+              f"turn rate {r['turn_rate_dps']:+.2f} °/s, fell {r['fell']}")
+    print(f"wrote {out / 'sweep.csv'}, " + ", ".join(str(p) for p in figs))
+    return 0

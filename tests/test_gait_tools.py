@@ -1,0 +1,57 @@
+"""The tuning tools: crawld.evaluate is the `crawld sim` control path (same seed, same numbers)
+and `crawld sweep` writes its grid as CSV and plots from parallel processes."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import matplotlib.image as mpimg
+import pytest
+
+from crawld import config, evaluate
+from tests.conftest import run_cli
+
+
+@pytest.mark.slow
+def test_evaluate_gives_the_same_summary_as_crawld_sim_for_the_same_seed():
+    r = run_cli("sim", "--seconds", "6", "--seed", "4", "--turn", "0.5", "--json", timeout=300)
+    assert r.returncode == 0, r.stderr
+    over_zenoh = json.loads(r.stdout.strip().splitlines()[-1])
+    run = evaluate.run(config.load(), 6.0, seed=4, turn=0.5)
+    for key in ("distance_m", "lateral_m", "heading_change_deg", "steady_speed_mps",
+                "max_roll_deg", "phase_lags_deg", "fell", "sim_seconds"):
+        assert run.summary[key] == over_zenoh[key], key
+    assert run.t.shape == (600,) and run.q.shape == (600, 26)
+
+
+@pytest.mark.slow
+def test_sweep_writes_one_csv_row_per_grid_point_and_both_plots(tmp_path):
+    out = tmp_path / "sw"
+    r = run_cli("sweep", "--speeds", "0.5,1.0", "--turns", "0,1", "--seconds", "4",
+                "--jobs", "2", "--out", str(out), timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = list(csv.DictReader(open(out / "sweep.csv")))
+    assert [(float(x["speed"]), float(x["turn"])) for x in rows] == [
+        (0.5, 0.0), (0.5, 1.0), (1.0, 0.0), (1.0, 1.0)]
+    cfg = config.load()
+    assert float(rows[2]["omega_stance"]) == pytest.approx(cfg.cpg.omega_stance)
+    assert float(rows[0]["omega_swing"]) == pytest.approx(0.5 * cfg.cpg.omega_swing)
+    assert all(x["fell"] in ("True", "False") for x in rows)
+    for name in ("speed_vs_omega.png", "turn_rate_vs_turn.png"):
+        img = mpimg.imread(out / name)
+        assert img.shape[0] > 100 and img.shape[1] > 100 and img.std() > 0  # a drawn figure
+    assert "sweep" in r.stderr  # the progress bar
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--speeds", "0,1"], "--speeds '0,1': allowed: comma-separated numbers in (0, 10]"),
+    (["--turns", "2"], "--turns '2': allowed: comma-separated numbers in [-1, 1]"),
+    (["--speeds", "fast"], "--speeds 'fast': allowed"),
+    (["--jobs", "0"], "--jobs 0: allowed: 1 to 64"),
+])
+def test_sweep_refuses_bad_grids_naming_the_option(args, message, tmp_path):
+    r = run_cli("sweep", *args, "--out", str(tmp_path / "x"), timeout=60)
+    assert r.returncode == 1
+    assert message in r.stderr
+    assert not (tmp_path / "x").exists()
