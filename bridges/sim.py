@@ -51,6 +51,8 @@ class SimBridge:
         self.watchdog = Watchdog(b.watchdog_ms / 1000.0, b.relax_after_s, b.relax_ramp_s)
         self._requests: queue.Queue = queue.Queue()
         self._applied_seq = 0
+        self._fresh = 0  # a command answering a sample older than this was made for another world
+        self._wd = ("waiting", time.monotonic())  # (state, since) as last applied by run()
         self.targets = world.sensors().q.copy()
         self.stiffness = np.ones_like(self.targets)
         self.speed_limit = None
@@ -81,6 +83,13 @@ class SimBridge:
             self.world.reset()
             self.targets = self.world.sensors().q.copy()
             self.stiffness = np.ones_like(self.targets)
+            # A new world: commands queued while resetting (or answering an old sample) must not
+            # drive it (they relaxed a reset robot), and the watchdog starts afresh, as at boot.
+            self.watchdog.last = None
+            s = self.world.sensors()
+            s.ack = self._applied_seq
+            self.server.publish(s)
+            self._fresh = self.server.seq
             return {"sim_time": self.world.sim_time}
 
         return self._call(job)
@@ -98,7 +107,7 @@ class SimBridge:
                 return
 
     def status(self) -> dict:
-        now = time.monotonic()
+        now, wd = time.monotonic(), self._wd
         return {
             "mode": "lockstep" if self.lockstep else "realtime",
             "rate_hz": self.cfg.sim.control_hz,
@@ -108,16 +117,22 @@ class SimBridge:
             "watchdog_ms": self.cfg.bridge.watchdog_ms,
             "relax_after_s": self.cfg.bridge.relax_after_s,
             "stiffness_scale": self.watchdog.stiffness_scale(now),
+            # what run() applied last and since when (CLOCK_MONOTONIC s): hold latency figures
+            "watchdog_applied": wd[0],
+            "watchdog_since": wd[1],
         }
 
     def _take_command(self, cmd, now: float) -> None:
-        if cmd is not None and cmd.seq != self._applied_seq:
+        if cmd is not None and cmd.seq != self._applied_seq and cmd.ack >= self._fresh:
             self._applied_seq = cmd.seq
             self.watchdog.command_received(now)
             self.targets, self.stiffness, self.speed_limit = cmd.q, cmd.stiffness, cmd.speed_limit
 
     def _step_and_publish(self, now: float) -> None:
         scale = self.watchdog.stiffness_scale(now)
+        state = self.watchdog.state(now)
+        if state != self._wd[0]:
+            self._wd = (state, now)
         self.world.apply(self.targets, self.stiffness * scale, self.speed_limit)
         self.world.step(self.period)
         self.steps += 1
