@@ -140,7 +140,12 @@ class Controller:
 
     def update(self, s: Sensor, dt: float) -> tuple[np.ndarray, np.ndarray]:
         cfg = self.cfg
-        first = self.last_sensor is None
+        prev = self.last_sensor
+        # Robot time going backwards: the robot side started again under us (sim reset). What
+        # we held or relaxed was for the old one: take the new one as it is, as on a first sample.
+        first = prev is None or s.sim_time < prev.sim_time
+        if prev is not None and first and self.mode != "idle":
+            self.set_fault("robot restarted")
         self.last_sensor = s
         if self.q_cmd is None or first:
             self.q_cmd, self.stiff_cmd = s.q.copy(), s.stiffness.copy()
