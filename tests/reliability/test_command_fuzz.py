@@ -56,7 +56,7 @@ def _snapshot(obs) -> dict:
     return {f: s[f] for f in FIELDS} | {"fault": s["fault"]}
 
 
-@settings(max_examples=int(__import__("os").environ.get("FUZZ_N", 10_000)), deadline=None, database=None,
+@settings(max_examples=10_000, deadline=None, database=None,
           suppress_health_check=list(HealthCheck))
 @given(st.sampled_from(FIELDS), st.booleans(), PAYLOADS)
 def _fuzz(ctx, field, as_query, raw):
