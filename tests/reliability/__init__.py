@@ -89,27 +89,21 @@ class Observer:
 class Stack:
     """A sim bridge and a daemon as separate processes, plus an Observer on both."""
 
-    def __init__(self, procs, robot: str, daemon_args=(), bridge_args=()):
+    def __init__(self, procs, robot: str):
         self.procs, self.robot = procs, robot
         self.d_ep, self.b_ep = endpoint(), endpoint()
-        self.daemon_args, self.bridge_args = list(daemon_args), list(bridge_args)
         self.bridge = self.daemon = None
         self.obs = Observer(robot, [self.d_ep, self.b_ep])
 
     def start_bridge(self):
         self.bridge = drained(self.procs("bridge", "sim", "--realtime", "--robot", self.robot,
-                                         "--listen", self.b_ep, "--connect", self.d_ep,
-                                         *self.bridge_args))
+                                         "--listen", self.b_ep, "--connect", self.d_ep))
         return self.bridge
 
     def start_daemon(self):
         self.daemon = drained(self.procs("run", "--bridge", "sim", "--robot", self.robot,
-                                         "--listen", self.d_ep, "--connect", self.b_ep,
-                                         *self.daemon_args))
+                                         "--listen", self.d_ep, "--connect", self.b_ep))
         return self.daemon
-
-    def status(self) -> dict:
-        return wait_for(self.obs.status, timeout=10, every=0.05, what="daemon status")
 
     def wait_connected(self, timeout: float = 60.0) -> dict:
         """Until the daemon reports a live bridge and drives it (a command made after now: the

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from crawld import commands
 from crawld.commands import GAITS, MODES, CommandError
 
-from ..conftest import wait_for
+from ..conftest import endpoint, wait_for
 from . import CFG, Observer, drained
 
 FIELDS = ("speed", "turn", "gait", "mode")
@@ -40,8 +40,6 @@ PAYLOADS = (_text.map(lambda t: t.encode("utf-8", "surrogatepass"))
 
 @pytest.fixture
 def daemon(procs):
-    from ..conftest import endpoint
-
     ep = endpoint()
     p = drained(procs("run", "--robot", ROBOT, "--listen", ep))
     obs = Observer(ROBOT, [ep])

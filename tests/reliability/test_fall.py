@@ -42,7 +42,8 @@ def test_push_faults_fallen_within_100_ms_holds_then_relaxes_without_a_command_s
     since = st["mode_since"]
 
     # latency: the first sample beyond the limits (bridge stamp) → the daemon's mode change
-    beyond = next(s for _, s in obs.sensors[n_sensors:] if fallen_sample(s))
+    beyond = next((s for _, s in obs.sensors[n_sensors:] if fallen_sample(s)), None)
+    assert beyond is not None, "the daemon faulted but no sample we saw was beyond the limits"
     latency = since - beyond.stamp_ns / 1e9
     first_state = wait_for(lambda: next((t for t, s in list(obs.states) if s["mode"] == "fault"),
                                         None), what="a state publication with the fault")

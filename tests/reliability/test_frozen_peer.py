@@ -24,7 +24,7 @@ def stack(procs):
 
 @pytest.mark.slow
 def test_bridge_frozen_by_sigstop_faults_within_bridge_timeout_token_goes_within_the_lease(stack):
-    obs, timeout_s, period = stack.obs, CFG.daemon.bridge_timeout_ms / 1000, 1 / CFG.loop.rate_hz
+    obs, timeout_s = stack.obs, CFG.daemon.bridge_timeout_ms / 1000
     stack.start_bridge()
     stack.start_daemon()
     stack.wait_connected()
@@ -46,7 +46,7 @@ def test_bridge_frozen_by_sigstop_faults_within_bridge_timeout_token_goes_within
               f"(bridge_timeout {CFG.daemon.bridge_timeout_ms:g} ms); → token gone at a third "
               f"peer {ms(gone - last)} ms (link lease {LEASE_MS} ms); daemon status alive="
               f"{daemon_saw['bridge']['alive']}")
-        assert timeout_s <= silent <= timeout_s + 3 * period
+        assert timeout_s <= silent <= timeout_s + 0.05  # a few ticks and zenoh hops
         assert gone - last <= 1.5 * LEASE_MS / 1000
     finally:
         os.kill(stack.bridge.p.pid, signal.SIGCONT)
