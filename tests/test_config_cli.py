@@ -13,10 +13,11 @@ def test_shipped_default_toml_states_exactly_the_built_in_defaults():
     assert config.load(f"{ROOT}/config/default.toml") == config.Config()
 
 
-def test_paper_values_are_the_defaults():
+def test_paper_values_are_the_defaults_except_the_two_tuned_for_our_nao():
     c = config.Config()
-    assert (c.cpg.a, c.cpg.b, c.cpg.c, c.cpg.mu, c.feedback.F) == (2, 5, 100, 1, 50)
-    assert (c.extended.gamma, c.extended.tau) == (0.1, 2.0)
+    assert (c.cpg.a, c.cpg.b, c.cpg.c, c.cpg.mu, c.extended.gamma) == (2, 5, 100, 1, 0.1)
+    # measured departures (docs/gait.md): F = 50 → 2, τ = 2.0 → 2.3
+    assert (c.feedback.F, c.extended.tau) == (2.0, 2.3)
 
 
 def test_set_overrides_are_typed_and_validated():

@@ -37,7 +37,7 @@ def test_fast_transition_shortens_the_start_of_swing_tenfold():
 
 
 def test_fast_transition_does_nothing_in_stance():
-    fb = FeedbackConfig(fast=True, stop=False)
+    fb = FeedbackConfig(fast=True, stop=False, F=50.0)
     # x < 0 but y > 0: late stance, the limb pushing back. F must not fire there.
     a = Cpg(CpgConfig(k=0.0), fb, x0=[-0.6] * 4, y0=[0.8] * 4)
     b = Cpg(CpgConfig(k=0.0), FeedbackConfig(fast=False, stop=False), x0=[-0.6] * 4, y0=[0.8] * 4)
@@ -85,7 +85,7 @@ def test_without_stop_transition_the_limb_moves_while_opposite_swings():
 
 def test_all_four_limbs_starting_in_swing_do_not_deadlock():
     """Gating the stop on the cell's own stance: nobody holds while in swing."""
-    fb = FeedbackConfig(fast=True, stop=True)
+    fb = FeedbackConfig(fast=True, stop=True, F=50.0)
     net = Cpg(CpgConfig(), fb, x0=[-0.5, -0.2, 0.3, 0.6], y0=[-0.8, -0.9, -0.7, -0.6])
     t, x, y = record(net, 10.0)
     for i in range(4):
@@ -98,9 +98,9 @@ def test_fast_transition_gate_uses_measured_x_when_given():
     F stays on even after their own x has passed 0, unlike the open-loop gate."""
     cfg = CpgConfig(k=0.0)
     start = dict(x0=[-0.7] * 4, y0=[-0.7] * 4)
-    fed = Cpg(cfg, FeedbackConfig(fast=True, stop=False), **start)
+    fed = Cpg(cfg, FeedbackConfig(fast=True, stop=False, F=50.0), **start)
     plain = Cpg(cfg, FeedbackConfig(fast=False, stop=False), **start)
-    open_loop = Cpg(cfg, FeedbackConfig(fast=True, stop=False), **start)
+    open_loop = Cpg(cfg, FeedbackConfig(fast=True, stop=False, F=50.0), **start)
     x_hat = np.array([0.4, -0.4, 0.4, -0.4])
     for net in (fed, plain, open_loop):
         net.advance(0.03, x_measured=x_hat if net is fed else None)

@@ -10,6 +10,10 @@ import pytest
 
 from crawld import gaits, phase
 from crawld.config import CpgConfig, FeedbackConfig
+
+# The network is specified at the paper-range reference cadence (0.6 Hz stance, 1.2 Hz swing);
+# the robot's tuned default cadence is checked by the gait tests.
+REF = {"omega_stance": 1.2 * np.pi, "omega_swing": 2.4 * np.pi}
 from crawld.cpg import Cpg, record
 from crawld.robot import LIMBS
 
@@ -33,7 +37,7 @@ def lock_error(cfg: CpgConfig, fb: FeedbackConfig, seed: int, seconds: float) ->
 
 
 def test_crawl_locks_to_fig2_pattern_within_5_deg_after_3_cycles_from_50_starts():
-    cfg = CpgConfig(gait="crawl")
+    cfg = CpgConfig(**REF, gait="crawl")
     assert gaits.expected_lags("crawl") == {"RArm": 180.0, "LLeg": 180.0, "RLeg": 0.0}
     errors = [lock_error(cfg, NO_FEEDBACK, seed, 7.5) for seed in range(50)]
     assert max(errors) <= 5.0, f"worst start {int(np.argmax(errors))}: {max(errors):.2f}°"
@@ -41,14 +45,14 @@ def test_crawl_locks_to_fig2_pattern_within_5_deg_after_3_cycles_from_50_starts(
 
 @pytest.mark.parametrize("gait", ["trot", "pace", "bound", "walk"])
 def test_each_other_preset_locks_to_its_own_pattern_after_3_cycles(gait):
-    cfg = CpgConfig(gait=gait)
+    cfg = CpgConfig(**REF, gait=gait)
     errors = [lock_error(cfg, NO_FEEDBACK, 100 + seed, 7.5) for seed in range(15)]
     assert max(errors) <= 5.0, f"{gait}: worst {max(errors):.2f}°"
 
 
 @pytest.mark.parametrize("gait", gaits.NAMES)
 def test_coupled_amplitudes_of_the_four_cells_are_equal(gait):
-    t, x, y = run_from_random_start(CpgConfig(gait=gait), NO_FEEDBACK, 7, 20.0)
+    t, x, y = run_from_random_start(CpgConfig(**REF, gait=gait), NO_FEEDBACK, 7, 20.0)
     last = t > 15.0
     x_amp = x[last].max(axis=0) - x[last].min(axis=0)
     y_amp = y[last].max(axis=0) - y[last].min(axis=0)
@@ -58,9 +62,9 @@ def test_coupled_amplitudes_of_the_four_cells_are_equal(gait):
 
 
 def test_crawl_with_fast_and_stop_feedback_still_locks_to_the_crawl_pattern():
-    fb = FeedbackConfig()  # defaults: fast and stop transitions on
+    fb = FeedbackConfig(F=50.0)  # the paper's F, fast and stop transitions on
     assert fb.fast and fb.stop
-    errors = [lock_error(CpgConfig(), fb, 200 + seed, 14.0) for seed in range(20)]
+    errors = [lock_error(CpgConfig(**REF), fb, 200 + seed, 14.0) for seed in range(20)]
     assert max(errors) <= 5.0, f"worst {max(errors):.2f}°"
 
 
