@@ -113,6 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speeds", default="0.5,1.0,1.5,2.0")
     p.add_argument("--turns", default="-1,0,1")
     p.add_argument("--seconds", type=float, default=30.0)
+    p.add_argument("--seeds", help="comma-separated seeds (default: sim.seed)")
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--out", default="sweep")
 

@@ -41,15 +41,16 @@ def payload_value(raw: bytes, field: str):
     return text
 
 
-def _number(value, field: str, lo: float, hi: float) -> float:
-    allowed = f"a number in [{lo:g}, {hi:g}]"
+def _number(value, field: str, lo: float, hi: float, zero: str = "") -> float:
+    """A finite number in [lo, hi]; `zero` names what 0 means when 0 is allowed outside it."""
+    allowed = (f"0 ({zero}) or " if zero else "") + f"a number in [{lo:g}, {hi:g}]"
     if isinstance(value, bool) or not isinstance(value, (int, float, str)):
         raise CommandError(f"{field}: expected {allowed}, got {value!r}")
     try:
         v = float(value)
     except ValueError:
         raise CommandError(f"{field}: expected {allowed}, got {value!r}") from None
-    if not math.isfinite(v) or not lo <= v <= hi:
+    if not math.isfinite(v) or not (lo <= v <= hi or (zero and v == 0.0)):
         raise CommandError(f"{field}: expected {allowed}, got {value!r}")
     return v
 
@@ -64,7 +65,8 @@ def parse(field: str, raw: bytes, limits: CommandConfig):
     """Validated value for one command key (speed/turn → float, gait/mode → word)."""
     value = payload_value(raw, field)
     if field == "speed":
-        return _number(value, "speed", limits.speed_min, limits.speed_max)
+        # 0 holds the CPG still (DESIGN); other values only inside the measured stable range
+        return _number(value, "speed", limits.speed_min, limits.speed_max, zero="hold still")
     if field == "turn":
         return _number(value, "turn", -1.0, 1.0)
     if field == "gait":

@@ -42,11 +42,11 @@ def parse_list(text: str, name: str, lo: float, hi: float, lo_open: bool = False
     return values
 
 
-def point(cfg: Config, speed: float, turn: float, seconds: float) -> dict:
+def point(cfg: Config, speed: float, turn: float, seconds: float, seed: int | None = None) -> dict:
     """One grid point: a lockstep run and its row of COLUMNS."""
     from crawld import evaluate, gaits, phase, summary
 
-    run = evaluate.run(cfg, seconds, speed=speed, turn=turn)
+    run = evaluate.run(cfg, seconds, seed=seed, speed=speed, turn=turn)
     s, t, y = run.summary, run.t, run.y
     half = len(t) // 2
     hd = np.unwrap(summary.heading(run.pose[:, 3:7]))
@@ -76,6 +76,42 @@ def _job(args) -> dict:
     return point(*args)
 
 
+def stable(row: dict, lag_tol_deg: float = 10.0) -> bool:
+    """A run that crawls: no fall, forward, and phase-locked to its gait within lag_tol_deg."""
+    lag = row["lag_error_deg"]
+    return (not row["fell"] and row["steady_speed_mps"] is not None
+            and row["steady_speed_mps"] > 0 and math.isfinite(lag) and lag <= lag_tol_deg)
+
+
+def stable_range(rows: list[dict], around: float = 1.0) -> tuple[float, float] | None:
+    """The widest run of consecutive swept speeds, every turn and seed of each stable, that
+    contains `around` (the configured gait) — or, without it, the widest run. None if none."""
+    speeds = sorted({r["speed"] for r in rows})
+    ok = [all(stable(r) for r in rows if r["speed"] == v) for v in speeds]
+    runs, start = [], None
+    for i, good in enumerate(ok + [False]):
+        if good and start is None:
+            start = i
+        elif not good and start is not None:
+            runs.append((speeds[start], speeds[i - 1]))
+            start = None
+    if not runs:
+        return None
+    having = [r for r in runs if r[0] <= around <= r[1]]
+    return having[0] if having else max(runs, key=lambda r: r[1] - r[0])
+
+
+def _mean_by(rows: list[dict], key: str, group: str, value: str) -> list[tuple[float, float, float, bool]]:
+    """Seeds averaged: per `group` value, sorted by `key`: (group, key, mean value, any fell)."""
+    out = []
+    for g in sorted({r[group] for r in rows}):
+        for k in sorted({r[key] for r in rows if r[group] == g}):
+            rs = [r for r in rows if r[group] == g and r[key] == k]
+            vs = [r[value] for r in rs if r[value] is not None]
+            out.append((g, k, float(np.mean(vs)) if vs else math.nan, any(r["fell"] for r in rs)))
+    return out
+
+
 def write_csv(rows: list[dict], path: Path) -> None:
     with open(path, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=COLUMNS)
@@ -91,12 +127,13 @@ def plot(rows: list[dict], out: Path) -> list[Path]:
     import matplotlib.pyplot as plt
 
     paths = []
+    hz = {r["speed"]: r["omega_stance"] / (2 * math.pi) for r in rows}
     fig, ax = plt.subplots(figsize=(6, 4))
-    for turn in sorted({r["turn"] for r in rows}):
-        rs = sorted((r for r in rows if r["turn"] == turn), key=lambda r: r["speed"])
-        f = [r["omega_stance"] / (2 * math.pi) for r in rs]
-        ax.plot(f, [r["steady_speed_mps"] for r in rs], "o-", label=f"turn {turn:+g}")
-        fell = [(fi, r["steady_speed_mps"]) for fi, r in zip(f, rs) if r["fell"]]
+    by_turn = _mean_by(rows, "speed", "turn", "steady_speed_mps")
+    for turn in sorted({g for g, *_ in by_turn}):
+        pts = [(hz[k], v, fell) for g, k, v, fell in by_turn if g == turn]
+        ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", label=f"turn {turn:+g}")
+        fell = [(f, v) for f, v, fl in pts if fl]
         if fell:
             ax.plot(*zip(*fell), "kx", ms=10)
     ax.axhline(0, color="0.6", lw=0.8)
@@ -110,10 +147,10 @@ def plot(rows: list[dict], out: Path) -> list[Path]:
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    for speed in sorted({r["speed"] for r in rows}):
-        rs = sorted((r for r in rows if r["speed"] == speed), key=lambda r: r["turn"])
-        ax.plot([r["turn"] for r in rs], [r["turn_rate_dps"] for r in rs], "o-",
-                label=f"speed {speed:g}")
+    by_speed = _mean_by(rows, "turn", "speed", "turn_rate_dps")
+    for speed in sorted({g for g, *_ in by_speed}):
+        pts = [(k, v) for g, k, v, _ in by_speed if g == speed]
+        ax.plot([p[0] for p in pts], [p[1] for p in pts], "o-", label=f"speed {speed:g}")
     ax.axhline(0, color="0.6", lw=0.8)
     ax.set_xlabel("turn command (+1 = full left)")
     ax.set_ylabel("turn rate, second half (°/s, left +)")
@@ -126,12 +163,23 @@ def plot(rows: list[dict], out: Path) -> list[Path]:
     return paths
 
 
+def _seeds(text: str) -> list[int]:
+    try:
+        seeds = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        seeds = []
+    if not seeds or any(not 0 <= v < 2**31 for v in seeds):
+        raise ValueError(f"--seeds {text!r}: allowed: comma-separated integers in [0, 2^31)")
+    return seeds
+
+
 def main(args, cfg: Config) -> int:
     from tqdm import tqdm
 
     try:
         speeds = parse_list(args.speeds, "speeds", 0.0, 10.0, lo_open=True)
         turns = parse_list(args.turns, "turns", -1.0, 1.0)
+        seeds = [cfg.sim.seed] if args.seeds is None else _seeds(args.seeds)
         if not (math.isfinite(args.seconds) and 2.0 <= args.seconds <= 3600):
             raise ValueError(f"--seconds {args.seconds}: allowed: 2 to 3600")
         if not 1 <= args.jobs <= 64:
@@ -141,7 +189,7 @@ def main(args, cfg: Config) -> int:
         return 1
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    grid = [(cfg, s, t, args.seconds) for s in speeds for t in turns]
+    grid = [(cfg, s, t, args.seconds, n) for s in speeds for t in turns for n in seeds]
     rows = []
     # spawn: workers start clean (no inherited threads or PyBullet state)
     ctx = multiprocessing.get_context("spawn")
@@ -150,11 +198,15 @@ def main(args, cfg: Config) -> int:
         for fut in tqdm(as_completed(futures), total=len(futures), desc="sweep", unit="run",
                         file=sys.stderr):
             rows.append(fut.result())
-    rows.sort(key=lambda r: (r["speed"], r["turn"]))
+    rows.sort(key=lambda r: (r["speed"], r["turn"], r["seed"]))
     write_csv(rows, out / "sweep.csv")
     figs = plot(rows, out)
     for r in rows:
-        print(f"speed {r['speed']:g} turn {r['turn']:+g}: {r['steady_speed_mps']:+.3f} m/s, "
-              f"turn rate {r['turn_rate_dps']:+.2f} °/s, fell {r['fell']}")
+        print(f"speed {r['speed']:g} turn {r['turn']:+g} seed {r['seed']}: "
+              f"{r['steady_speed_mps'] or math.nan:+.3f} m/s, turn rate {r['turn_rate_dps']:+.2f} °/s, "
+              f"lag error {r['lag_error_deg']:.1f}°, fell {r['fell']}")
+    rng = stable_range(rows)
+    print("stable speed range (no fall, forward, lags within 10°, every turn and seed): "
+          + (f"[{rng[0]:g}, {rng[1]:g}]" if rng else "none"))
     print(f"wrote {out / 'sweep.csv'}, " + ", ".join(str(p) for p in figs))
     return 0

@@ -24,12 +24,12 @@ def test_valid_payloads_plain_or_json(field, raw, value):
 
 
 @pytest.mark.parametrize("field, raw, needle", [
-    ("speed", b"-1", "speed: expected a number in [0, 2]"),
-    ("speed", b"nan", "speed: expected a number in [0, 2]"),
-    ("speed", b"inf", "speed: expected a number in [0, 2]"),
-    ("speed", b"abc", "speed: expected a number in [0, 2]"),
-    ("speed", b'{"value": true}', "speed: expected a number"),
-    ("speed", b'{"value": [1]}', "speed: expected a number"),
+    ("speed", b"-1", "speed: expected 0 (hold still) or a number in ["),
+    ("speed", b"nan", "speed: expected 0 (hold still) or a number in ["),
+    ("speed", b"inf", "speed: expected 0 (hold still) or a number in ["),
+    ("speed", b"abc", "speed: expected 0 (hold still) or a number in ["),
+    ("speed", b'{"value": true}', "speed: expected 0 (hold still) or a number"),
+    ("speed", b'{"value": [1]}', "speed: expected 0 (hold still) or a number"),
     ("speed", b'{"v": 1}', 'exactly {"value": ...}'),
     ("speed", b"{broken", "malformed JSON"),
     ("speed", b"", "speed: empty payload"),
@@ -44,6 +44,14 @@ def test_refusals_name_the_field_and_the_allowed_range(field, raw, needle):
     with pytest.raises(CommandError) as e:
         parse(field, raw, LIM)
     assert needle in str(e.value)
+
+
+def test_speed_zero_holds_still_even_below_the_stable_range():
+    lim = CommandConfig(speed_min=0.5, speed_max=1.5)
+    assert parse("speed", b"0", lim) == 0.0
+    assert parse("speed", b"0.5", lim) == 0.5
+    with pytest.raises(CommandError, match=r"0 \(hold still\) or a number in \[0.5, 1.5\]"):
+        parse("speed", b"0.2", lim)
 
 
 def test_speed_range_follows_config():

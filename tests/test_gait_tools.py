@@ -9,7 +9,7 @@ import json
 import matplotlib.image as mpimg
 import pytest
 
-from crawld import config, evaluate
+from crawld import config, evaluate, sweep
 from tests.conftest import run_cli
 
 
@@ -29,13 +29,14 @@ def test_evaluate_gives_the_same_summary_as_crawld_sim_for_the_same_seed():
 def test_sweep_writes_one_csv_row_per_grid_point_and_both_plots(tmp_path):
     out = tmp_path / "sw"
     r = run_cli("sweep", "--speeds", "0.5,1.0", "--turns", "0,1", "--seconds", "4",
-                "--jobs", "2", "--out", str(out), timeout=300)
+                "--seeds", "1,2", "--jobs", "2", "--out", str(out), timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     rows = list(csv.DictReader(open(out / "sweep.csv")))
-    assert [(float(x["speed"]), float(x["turn"])) for x in rows] == [
-        (0.5, 0.0), (0.5, 1.0), (1.0, 0.0), (1.0, 1.0)]
+    assert [(float(x["speed"]), float(x["turn"]), int(x["seed"])) for x in rows] == [
+        (s, t, n) for s in (0.5, 1.0) for t in (0.0, 1.0) for n in (1, 2)]
+    assert "stable speed range" in r.stdout
     cfg = config.load()
-    assert float(rows[2]["omega_stance"]) == pytest.approx(cfg.cpg.omega_stance)
+    assert float(rows[4]["omega_stance"]) == pytest.approx(cfg.cpg.omega_stance)
     assert float(rows[0]["omega_swing"]) == pytest.approx(0.5 * cfg.cpg.omega_swing)
     assert all(x["fell"] in ("True", "False") for x in rows)
     for name in ("speed_vs_omega.png", "turn_rate_vs_turn.png"):
@@ -44,11 +45,26 @@ def test_sweep_writes_one_csv_row_per_grid_point_and_both_plots(tmp_path):
     assert "sweep" in r.stderr  # the progress bar
 
 
+def _row(speed, turn=0.0, v=0.1, fell=False, lag=1.0):
+    return {"speed": speed, "turn": turn, "steady_speed_mps": v, "fell": fell, "lag_error_deg": lag}
+
+
+def test_stable_range_is_the_run_of_speeds_around_1_where_every_turn_and_seed_crawls():
+    rows = [_row(0.2, v=-0.01), _row(0.4), _row(0.6), _row(0.6, turn=1.0), _row(1.0),
+            _row(1.4), _row(1.4, turn=-1.0, lag=25.0), _row(1.8), _row(2.2, fell=True)]
+    assert sweep.stable_range(rows) == (0.4, 1.0)  # 0.2 backward, 1.4 unlocked at turn -1
+    rows += [_row(1.4, turn=-1.0)]  # a second seed does not excuse the first
+    assert sweep.stable_range(rows) == (0.4, 1.0)
+    assert sweep.stable_range([_row(2.0), _row(2.5), _row(3.0, v=None)]) == (2.0, 2.5)
+    assert sweep.stable_range([_row(1.0, fell=True)]) is None
+
+
 @pytest.mark.parametrize("args, message", [
     (["--speeds", "0,1"], "--speeds '0,1': allowed: comma-separated numbers in (0, 10]"),
     (["--turns", "2"], "--turns '2': allowed: comma-separated numbers in [-1, 1]"),
     (["--speeds", "fast"], "--speeds 'fast': allowed"),
     (["--jobs", "0"], "--jobs 0: allowed: 1 to 64"),
+    (["--seeds", "1,x"], "--seeds '1,x': allowed: comma-separated integers"),
 ])
 def test_sweep_refuses_bad_grids_naming_the_option(args, message, tmp_path):
     r = run_cli("sweep", *args, "--out", str(tmp_path / "x"), timeout=60)
