@@ -140,7 +140,8 @@ def main(args, cfg: Config) -> int:
           f"heading {res['heading_change_deg']:+.1f}°, speed {res['speed_mps']:.3f} m/s "
           f"(steady {res['steady_speed_mps']:.3f}), max roll {res['max_roll_deg']:.1f}°, "
           f"fell {res['fell']}")
-    print("phase lags vs LArm: " + ", ".join(f"{k} {v:.1f}°" for k, v in lags.items()))
+    print("phase lags vs LArm: "
+          + ", ".join(f"{k} {round(v, 1) % 360.0:.1f}°" for k, v in lags.items()))
     lp = res["loop"]
     print(f"loop: {lp['ticks']} ticks at {lp['rate_hz']:g} Hz, compute p50 "
           f"{lp['compute_us']['p50']} µs p99 {lp['compute_us']['p99']} µs")
