@@ -31,8 +31,8 @@ class CpgConfig(_Section):
     b: float = Field(5.0, gt=0, le=1000, description="eq 5: convergence rate of y")
     c: float = Field(100.0, gt=0, le=10000, description="eq 6: sigmoid steepness (f in eq 3)")
     mu: float = Field(1.0, gt=0, le=100, description="eq 4–5: amplitude squared (u)")
-    omega_stance: float = Field(6.0997, gt=0, le=200, description="eq 6: rad/s while y > 0")
-    omega_swing: float = Field(13.6993, gt=0, le=200, description="eq 6: rad/s while y < 0")
+    omega_stance: float = Field(5.372, gt=0, le=200, description="eq 6: rad/s while y > 0")
+    omega_swing: float = Field(13.734, gt=0, le=200, description="eq 6: rad/s while y < 0")
     # 1.25, not 1: from 300 random starts k = 1 left one run 10.6° off the crawl after 3
     # cycles; 1.25 keeps all within 1.2°. Larger k stops the network at lower speeds.
     k: float = Field(1.25, ge=0, le=50, description="eq 5: coupling weight |k_ij|")
@@ -46,22 +46,22 @@ class FeedbackConfig(_Section):
     fast: bool = Field(True, description="eq 7 fast transition (−sign(x)F on ẋ)")
     stop: bool = Field(True, description="eq 7 stop transition (ẏ cancelled)")
     stop_x: bool = Field(True, description="stop transition also holds x (§II-C: no pitch)")
-    F: float = Field(2.0, ge=0, le=1000, description="eq 7: fast-transition gain (paper: 50)")
+    F: float = Field(4.71, ge=0, le=1000, description="eq 7: fast-transition gain (paper: 50)")
     measured: bool = Field(True, description="x for eq 7 from measured joint angles")
 
 
 class ExtendedConfig(_Section):
     """The extended NAO map (Fig 4 right, eq 8): CPG cells → all joints."""
 
-    shoulder_amp: float = Field(0.2, ge=0, le=1.0, description="ShoulderPitch rad per unit x")
-    hip_amp: float = Field(0.35, ge=0, le=1.0, description="HipPitch rad per unit x")
+    shoulder_amp: float = Field(0.165, ge=0, le=1.0, description="ShoulderPitch rad per unit x")
+    hip_amp: float = Field(0.329, ge=0, le=1.0, description="HipPitch rad per unit x")
     gamma: float = Field(0.1, ge=0, le=10, description="eq 8: elbow Gaussian amplitude")
-    tau: float = Field(2.3, gt=0, le=100, description="eq 8: elbow Gaussian width")
-    elbow_gain: float = Field(8.7, ge=0, le=100, description="rad of ElbowRoll per unit eq 8")
+    tau: float = Field(2.47, gt=0, le=100, description="eq 8: elbow Gaussian width")
+    elbow_gain: float = Field(7.42, ge=0, le=100, description="rad of ElbowRoll per unit eq 8")
     shoulder_roll_amp: float = Field(0.0, ge=0, le=0.5, description="ShoulderRoll amplitude, rad")
     shoulder_roll_phase: Literal["swing", "x", "y"] = Field(
         "swing", description="ShoulderRoll follows max(0,−y), x or y of its arm cell")
-    hip_roll_amp: float = Field(0.15, ge=0, le=0.25, description="HipRoll amplitude (Al=Ar)")
+    hip_roll_amp: float = Field(0.141, ge=0, le=0.25, description="HipRoll amplitude (Al=Ar)")
     hip_roll_phase: Literal["swing", "x", "y"] = Field(
         "x", description="HipRoll follows max(0,−y), x or y of its leg cell")
 
@@ -69,7 +69,8 @@ class ExtendedConfig(_Section):
 class TurnConfig(_Section):
     """Turning (eq 9): turn ∈ [−1, 1] → hip-roll amplitudes Al, Ar and/or stride asymmetry."""
 
-    method: Literal["hiproll", "stride", "both"] = "both"
+    # hiproll (the paper's) turns ±50° in 30 s while crawling on; stride/both spin near in place
+    method: Literal["hiproll", "stride", "both"] = "hiproll"
     diff_max: float = Field(0.1, ge=0.02, le=0.2, description="eq 9: |Al − Ar| at |turn| = 1")
     stride_gain: float = Field(0.4, ge=0, le=1, description="stride shortening at |turn| = 1")
 
@@ -77,8 +78,10 @@ class TurnConfig(_Section):
 class CommandConfig(_Section):
     """Allowed ranges and ramps of the zenoh commands."""
 
-    speed_min: float = Field(0.0, ge=0, le=10)
-    speed_max: float = Field(2.0, ge=0, le=10)
+    # The stable range measured with `crawld sweep` (docs/gait.md): below 0.3 the CPG stops
+    # oscillating, above 1.6 the crawl stalls while turning. 0 (hold still) is always allowed.
+    speed_min: float = Field(0.3, ge=0, le=10, description="lowest non-zero cmd/speed")
+    speed_max: float = Field(1.6, ge=0, le=10, description="highest cmd/speed")
     speed_rate: float = Field(0.5, gt=0, le=100, description="ramp of speed, 1/s")
     turn_rate: float = Field(1.0, gt=0, le=100, description="ramp of turn, 1/s")
     gait_blend_s: float = Field(2.0, gt=0, le=60, description="coupling blend time on gait change")

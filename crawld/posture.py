@@ -9,14 +9,14 @@ from crawld import robot
 
 # Left side; the right side is mirrored through robot.MIRROR.
 CRAWL_LEFT = {
-    "ShoulderPitch": 0.32,  # arms forward of vertical (tuned, crawl-findings had 0.175)
+    "ShoulderPitch": 0.354,  # arms forward of vertical (tuned, crawl-findings had 0.175)
     "ShoulderRoll": 0.0,
     "ElbowYaw": 0.0,
     "ElbowRoll": -0.035,  # straight arm (limit −0.0349)
     "WristYaw": 0.0,
     "HipYawPitch": 0.0,
-    "HipRoll": 0.23,  # legs opened outward so the feet do not drag (§III-A)
-    "HipPitch": -0.82,
+    "HipRoll": 0.251,  # legs opened outward so the feet do not drag (§III-A)
+    "HipPitch": -0.845,
     "KneePitch": 1.833,  # shin ~25° above horizontal: toes clear, knee pads on the ground
     "AnklePitch": 0.90,
     "AnkleRoll": 0.0,

@@ -1,9 +1,10 @@
 """Turning (§III-C2, eq 9): turn ∈ [−1, 1] (+1 = full left, counter-clockwise from above) →
 hip-roll amplitudes Al, Ar and per-side stride factors. Pure.
 
-Methods (config `turn.method`): `hiproll` is the paper's — different hip-roll amplitudes on the
-two sides; `stride` shortens the pitch strokes (ShoulderPitch, HipPitch) on the inner side;
-`both` does the two together. docs/gait.md has the measured turn rates of each.
+Methods (config `turn.method`): `hiproll` (default) is the paper's — different hip-roll
+amplitudes on the two sides; `stride` shortens the pitch strokes (ShoulderPitch, HipPitch) on the
+inner side; `both` does the two together (turns about 6× harder, nearly on the spot).
+docs/gait.md has the measured turn rates of each.
 """
 
 from __future__ import annotations

@@ -24,10 +24,10 @@ def test_valid_payloads_plain_or_json(field, raw, value):
 
 
 @pytest.mark.parametrize("field, raw, needle", [
-    ("speed", b"-1", "speed: expected 0 (hold still) or a number in ["),
-    ("speed", b"nan", "speed: expected 0 (hold still) or a number in ["),
-    ("speed", b"inf", "speed: expected 0 (hold still) or a number in ["),
-    ("speed", b"abc", "speed: expected 0 (hold still) or a number in ["),
+    ("speed", b"-1", "speed: expected 0 (hold still) or a number in [0.3, 1.6]"),
+    ("speed", b"nan", "speed: expected 0 (hold still) or a number in [0.3, 1.6]"),
+    ("speed", b"inf", "speed: expected 0 (hold still) or a number in [0.3, 1.6]"),
+    ("speed", b"abc", "speed: expected 0 (hold still) or a number in [0.3, 1.6]"),
     ("speed", b'{"value": true}', "speed: expected 0 (hold still) or a number"),
     ("speed", b'{"value": [1]}', "speed: expected 0 (hold still) or a number"),
     ("speed", b'{"v": 1}', 'exactly {"value": ...}'),

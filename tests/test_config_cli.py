@@ -16,8 +16,8 @@ def test_shipped_default_toml_states_exactly_the_built_in_defaults():
 def test_paper_values_are_the_defaults_except_the_two_tuned_for_our_nao():
     c = config.Config()
     assert (c.cpg.a, c.cpg.b, c.cpg.c, c.cpg.mu, c.extended.gamma) == (2, 5, 100, 1, 0.1)
-    # measured departures (docs/gait.md): F = 50 → 2, τ = 2.0 → 2.3
-    assert (c.feedback.F, c.extended.tau) == (2.0, 2.3)
+    # measured departures (docs/gait.md): F = 50 → 4.71, τ = 2.0 → 2.47
+    assert (c.feedback.F, c.extended.tau) == (4.71, 2.47)
 
 
 def test_set_overrides_are_typed_and_validated():

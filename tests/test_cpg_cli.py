@@ -46,7 +46,8 @@ def test_doubling_both_omegas_halves_the_printed_period():
     assert fast["period_s"] / normal["period_s"] == pytest.approx(0.5, rel=0.02)  # 0.498
     assert set(normal["phase_lags_deg"]) == {"RArm", "LLeg", "RLeg"}
     assert normal["lag_error_deg"] < 1.0
-    assert abs(normal["duty_factor"] - 2 / 3) < 0.03
+    stance = (1 / base.omega_stance) / (1 / base.omega_stance + 1 / base.omega_swing)
+    assert abs(normal["duty_factor"] - stance) < 0.03
 
 
 def test_cpg_command_refuses_bad_arguments_naming_them(tmp_path):

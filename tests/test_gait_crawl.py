@@ -48,10 +48,9 @@ def test_torso_pitch_and_roll_stay_on_a_limit_cycle_over_120_s(tmp_path):
     lc = stability.limit_cycle(y.t, pitch.v[:, 0], roll.v[:, 0],
                                onsets=phase.swing_onsets(y.t, y.v[:, 0]), skip_s=10.0)
     assert len(lc["bounds"]) - 1 >= 50  # whole gait cycles after the first 10 s
-    # Issue 5 asks for <= 0.10; the tuned gait measures 0.15 (open). This bound guards the
-    # limit cycle against regressions until the gait meets the issue's figure.
-    assert lc["pitch_variation"] <= 0.20, lc["pitch_variation"]
-    assert lc["roll_variation"] <= 0.20, lc["roll_variation"]
+    # cycle-to-cycle RMS variation within 10 % of the mean cycle's size (issue 5)
+    assert lc["pitch_variation"] <= 0.10, lc["pitch_variation"]
+    assert lc["roll_variation"] <= 0.10, lc["roll_variation"]
     # the cycle is a real oscillation, not a torso at rest
     amp = max(lc["pitch_mean"]) - min(lc["pitch_mean"])
     assert math.isfinite(amp) and amp > 0.5  # degrees

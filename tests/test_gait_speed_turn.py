@@ -9,12 +9,10 @@ from tests.test_gait_crawl import sim
 
 
 @pytest.mark.slow
-def test_every_speed_command_of_the_range_crawls_forward():
+def test_a_higher_speed_command_crawls_faster_and_every_speed_forward():
     v = [sim("--seconds", "30", "--seed", "1", "--speed", str(s))["steady_speed_mps"]
          for s in (0.5, 1.0, 1.5)]
-    # Issue 5 also asks v(0.5) < v(1.0) < v(1.5); the tuned gait peaks at 1.0 (0.047, 0.138,
-    # 0.072 m/s measured) — open. Forward at every speed is what holds today.
-    assert min(v) > 0.0, v
+    assert 0.0 < v[0] < v[1] < v[2], v
 
 
 @pytest.fixture(scope="module")

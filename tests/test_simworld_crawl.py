@@ -29,6 +29,7 @@ def _crawl(elbow_lift: float, seconds: float = 10.0) -> tuple[np.ndarray, float]
 def test_open_loop_crawl_goes_forward_with_the_hand_lift_and_backward_without():
     lifted, roll = _crawl(0.9)
     assert lifted[0] > 0.5  # ~0.1 m/s forward, as the prototype measured
-    assert abs(lifted[1]) < 0.3 and roll < 40.0 and lifted[2] > 0.1  # still on all fours
+    assert abs(lifted[1]) < 0.5 * lifted[0]  # mostly straight ahead (open loop drifts a little)
+    assert roll < 40.0 and lifted[2] > 0.1  # still on all fours
     dragged, _ = _crawl(0.0)
     assert dragged[0] < -0.1
