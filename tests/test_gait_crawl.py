@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
@@ -15,6 +16,9 @@ from crawld.gaits import expected_lags
 from tests.conftest import run_cli
 
 
+SEEDS = [1, 2, 3]
+
+
 def sim(*args: str, timeout: float = 600) -> dict:
     """`crawld sim ... --json` as a process; its last stdout line."""
     r = run_cli("sim", *args, "--json", timeout=timeout)
@@ -22,10 +26,23 @@ def sim(*args: str, timeout: float = 600) -> dict:
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
+def sims(runs: dict, jobs: int = 2) -> dict:
+    """{key: args} → {key: summary}, `jobs` `crawld sim` processes at a time (lockstep runs
+    are deterministic, so running them side by side changes nothing but the wall time)."""
+    with ThreadPoolExecutor(jobs) as ex:
+        futures = {k: ex.submit(sim, *args) for k, args in runs.items()}
+        return {k: f.result() for k, f in futures.items()}
+
+
+@pytest.fixture(scope="module")
+def crawled():
+    return sims({s: ("--seconds", "60", "--seed", str(s)) for s in SEEDS})
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [1, 2, 3])
-def test_crawls_at_least_3_m_forward_and_straight_in_60_s(seed):
-    res = sim("--seconds", "60", "--seed", str(seed))
+@pytest.mark.parametrize("seed", SEEDS)
+def test_crawls_at_least_3_m_forward_and_straight_in_60_s(seed, crawled):
+    res = crawled[seed]
     assert res["fell"] is False
     assert res["distance_m"] >= 3.0, res  # forward: the sign matters (no hand lift → backward)
     assert abs(res["heading_change_deg"]) <= 15.0, res
@@ -34,12 +51,21 @@ def test_crawls_at_least_3_m_forward_and_straight_in_60_s(seed):
     assert err <= 10.0, res["phase_lags_deg"]
 
 
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    """120 s per seed, recorded: {seed: (summary, .rrd path)}."""
+    d = tmp_path_factory.mktemp("lc")
+    res = sims({s: ("--seconds", "120", "--seed", str(s), "--rerun", f"save={d / f'{s}.rrd'}")
+                for s in SEEDS})
+    return {s: (res[s], d / f"{s}.rrd") for s in SEEDS}
+
+
 @pytest.mark.slow
-def test_torso_pitch_and_roll_stay_on_a_limit_cycle_over_120_s(tmp_path):
+@pytest.mark.parametrize("seed", SEEDS)
+def test_torso_pitch_and_roll_stay_on_a_limit_cycle_over_120_s(seed, recorded):
     from crawld import report
 
-    rrd = tmp_path / "crawl.rrd"
-    res = sim("--seconds", "120", "--seed", "1", "--rerun", f"save={rrd}")
+    res, rrd = recorded[seed]
     assert res["fell"] is False
     data = report.read(rrd, (tm.CPG_Y, tm.PITCH, tm.ROLL))
     y, pitch, roll = data[tm.CPG_Y], data[tm.PITCH], data[tm.ROLL]

@@ -5,20 +5,38 @@ from __future__ import annotations
 
 import pytest
 
-from tests.test_gait_crawl import sim
+from tests.test_gait_crawl import SEEDS, sims
 
 
-@pytest.mark.slow
-def test_a_higher_speed_command_crawls_faster_and_every_speed_forward():
-    v = [sim("--seconds", "30", "--seed", "1", "--speed", str(s))["steady_speed_mps"]
-         for s in (0.5, 1.0, 1.5)]
-    assert 0.0 < v[0] < v[1] < v[2], v
+SPEEDS, TURNS = (0.5, 1.0, 1.5), (1.0, 0.5, -1.0)
+
+
+def _runs(option: str, values) -> dict:
+    return {(seed, v): ("--seconds", "30", "--seed", str(seed), option, str(v))
+            for seed in SEEDS for v in values}
 
 
 @pytest.fixture(scope="module")
-def turned():
-    """heading_change_deg after 30 s for each turn command."""
-    return {t: sim("--seconds", "30", "--seed", "1", "--turn", str(t)) for t in (1.0, 0.5, -1.0)}
+def sped():
+    return sims(_runs("--speed", SPEEDS))
+
+
+@pytest.fixture(scope="module")
+def all_turns():
+    return sims(_runs("--turn", TURNS))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", SEEDS)
+def test_a_higher_speed_command_crawls_faster_and_every_speed_forward(seed, sped):
+    v = [sped[seed, s]["steady_speed_mps"] for s in SPEEDS]
+    assert 0.0 < v[0] < v[1] < v[2], v
+
+
+@pytest.fixture(params=SEEDS, ids=lambda s: f"seed{s}")
+def turned(request, all_turns):
+    """`crawld sim --json` after 30 s for each turn command, for one seed."""
+    return {t: all_turns[request.param, t] for t in TURNS}
 
 
 @pytest.mark.slow
