@@ -6,25 +6,10 @@ from __future__ import annotations
 import json
 import sys
 
-import zenoh
-
-from crawld.zsession import open_session
+from crawld.zsession import open_session, query_json
 
 VALUE_VERBS = ("speed", "turn", "gait", "mode")
 MODE_VERBS = ("start", "stop", "rest")
-
-
-def query(session: zenoh.Session, key: str, payload: str | None, timeout: float):
-    """(ok, obj) of the first reply, or None when nobody answered."""
-    replies = session.get(key, payload=payload, timeout=timeout)
-    for reply in replies:
-        if reply.ok is not None:
-            return True, json.loads(reply.ok.payload.to_string())
-        try:
-            return False, json.loads(reply.err.payload.to_string())
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            return False, {"error": reply.err.payload.to_string(errors="replace")}
-    return None
 
 
 def main(args, cfg) -> int:
@@ -42,7 +27,7 @@ def main(args, cfg) -> int:
     connect = args.connect or cfg.zenoh.listen
     session = open_session((), connect, cfg.zenoh.config_file)
     try:
-        res = query(session, key, payload, args.timeout)
+        res = query_json(session, key, payload, args.timeout)
     finally:
         session.close()
     if res is None:

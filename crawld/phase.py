@@ -92,6 +92,11 @@ def phase_lags(t, y, since: float = 0.0) -> dict[str, float]:
     return out
 
 
+def round_lag(lag: float, nd: int) -> float:
+    """A lag in [0, 360) rounded to nd decimals and still in [0, 360): 359.96 → 0.0 at nd = 1."""
+    return round(lag, nd) % 360.0
+
+
 def circular_diff(a: float, b: float) -> float:
     """|a − b| on the circle, degrees in [0, 180]."""
     return abs((a - b + 180.0) % 360.0 - 180.0)

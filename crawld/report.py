@@ -284,7 +284,7 @@ def summary_md(rrd: str, res: dict, figs: list[Path]) -> str:
         ("heading change (CCW +)", _fmt(res.get("heading_change_deg"), "°", 2)),
         ("max roll (absolute)", _fmt(res.get("max_roll_deg"), "°", 2)),
     ]
-    rows += [(f"phase lag {k} behind LArm", _fmt(round(v, 1) % 360.0, "°", 1))  # 359.96 → 0.0
+    rows += [(f"phase lag {k} behind LArm", _fmt(phase.round_lag(v, 1), "°", 1))
              for k, v in lags.items()]
     if lc is not None:
         rows += [("limit cycles analysed", f"{len(lc['pitch_cycles'])} (period {lc['period_s']:.3f} s)"),

@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from crawld import summary
+from crawld import phase, summary
 from crawld.config import Config
 from crawld.daemon import Daemon
 from crawld.rt import gc_guard, realtime_setup
@@ -141,7 +141,7 @@ def main(args, cfg: Config) -> int:
           f"(steady {res['steady_speed_mps']:.3f}), max roll {res['max_roll_deg']:.1f}°, "
           f"fell {res['fell']}")
     print("phase lags vs LArm: "
-          + ", ".join(f"{k} {round(v, 1) % 360.0:.1f}°" for k, v in lags.items()))
+          + ", ".join(f"{k} {phase.round_lag(v, 1):.1f}°" for k, v in lags.items()))
     lp = res["loop"]
     print(f"loop: {lp['ticks']} ticks at {lp['rate_hz']:g} Hz, compute p50 "
           f"{lp['compute_us']['p50']} µs p99 {lp['compute_us']['p99']} µs")

@@ -40,5 +40,5 @@ def summarize(t: np.ndarray, pose: np.ndarray, roll: np.ndarray, y: np.ndarray) 
         "steady_speed_mps": round(float(along[-1] - along[half]) / t_half, 4) if t_half > 0 else 0.0,
         "heading_change_deg": round(math.degrees(hd[-1] - hd[0]), 3),
         "max_roll_deg": round(math.degrees(float(np.max(np.abs(roll)))), 3),
-        "phase_lags_deg": {k: round(float(v), 2) % 360.0 for k, v in lags.items()},  # 359.999 → 0
+        "phase_lags_deg": {k: phase.round_lag(float(v), 2) for k, v in lags.items()},
     }

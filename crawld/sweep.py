@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import csv
 import math
+from itertools import groupby
+from operator import itemgetter
 import multiprocessing
 import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -28,12 +30,14 @@ COLUMNS = ("speed", "turn", "omega_stance", "omega_swing", "seed", "seconds", "d
            "duty", "pitch_variation", "roll_variation")
 
 
-def parse_list(text: str, name: str, lo: float, hi: float, lo_open: bool = False) -> list[float]:
-    """'0.5,1,1.5' → [0.5, 1.0, 1.5]; every value finite and in range, else ValueError naming
-    the option."""
-    allowed = f"comma-separated numbers in {'(' if lo_open else '['}{lo:g}, {hi:g}]"
+def parse_list(text: str, name: str, lo: float, hi: float, lo_open: bool = False,
+               kind: type = float) -> list:
+    """'0.5,1,1.5' → [0.5, 1.0, 1.5] (kind int: integers); every value finite and in range,
+    else ValueError naming the option."""
+    what, fmt = ("integers", str) if kind is int else ("numbers", lambda v: f"{v:g}")
+    allowed = f"comma-separated {what} in {'(' if lo_open else '['}{fmt(lo)}, {fmt(hi)}]"
     try:
-        values = [float(v) for v in text.split(",") if v.strip()]
+        values = [kind(v) for v in text.split(",") if v.strip()]
     except ValueError:
         raise ValueError(f"--{name} {text!r}: allowed: {allowed}") from None
     bad = [v for v in values if not (math.isfinite(v) and (lo < v if lo_open else lo <= v) and v <= hi)]
@@ -87,14 +91,12 @@ def stable_range(rows: list[dict], around: float = 1.0) -> tuple[float, float] |
     """The widest run of consecutive swept speeds, every turn and seed of each stable, that
     contains `around` (the configured gait) — or, without it, the widest run. None if none."""
     speeds = sorted({r["speed"] for r in rows})
-    ok = [all(stable(r) for r in rows if r["speed"] == v) for v in speeds]
-    runs, start = [], None
-    for i, good in enumerate(ok + [False]):
-        if good and start is None:
-            start = i
-        elif not good and start is not None:
-            runs.append((speeds[start], speeds[i - 1]))
-            start = None
+    ok = [(v, all(stable(r) for r in rows if r["speed"] == v)) for v in speeds]
+    runs = []
+    for good, group in groupby(ok, key=itemgetter(1)):
+        vs = [v for v, _ in group]
+        if good:
+            runs.append((vs[0], vs[-1]))
     if not runs:
         return None
     having = [r for r in runs if r[0] <= around <= r[1]]
@@ -163,23 +165,14 @@ def plot(rows: list[dict], out: Path) -> list[Path]:
     return paths
 
 
-def _seeds(text: str) -> list[int]:
-    try:
-        seeds = [int(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        seeds = []
-    if not seeds or any(not 0 <= v < 2**31 for v in seeds):
-        raise ValueError(f"--seeds {text!r}: allowed: comma-separated integers in [0, 2^31)")
-    return seeds
-
-
 def main(args, cfg: Config) -> int:
     from tqdm import tqdm
 
     try:
         speeds = parse_list(args.speeds, "speeds", 0.0, 10.0, lo_open=True)
         turns = parse_list(args.turns, "turns", -1.0, 1.0)
-        seeds = [cfg.sim.seed] if args.seeds is None else _seeds(args.seeds)
+        seeds = ([cfg.sim.seed] if args.seeds is None
+                 else parse_list(args.seeds, "seeds", 0, 2**31 - 1, kind=int))
         if not (math.isfinite(args.seconds) and 2.0 <= args.seconds <= 3600):
             raise ValueError(f"--seconds {args.seconds}: allowed: 2 to 3600")
         if not 1 <= args.jobs <= 64:

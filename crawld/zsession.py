@@ -53,6 +53,19 @@ def reply_json(query: zenoh.Query, obj: dict, ok: bool = True) -> None:
         query.reply_err(payload, encoding=zenoh.Encoding.APPLICATION_JSON)
 
 
+def query_json(session: zenoh.Session, key: str, payload: str | None = None,
+               timeout: float = 2.0) -> tuple[bool, dict] | None:
+    """The other side of reply_json: (ok, obj) of the first reply, None when nobody answered."""
+    for reply in session.get(key, payload=payload, timeout=timeout):
+        if reply.ok is not None:
+            return True, json.loads(reply.ok.payload.to_string())
+        try:
+            return False, json.loads(reply.err.payload.to_string())
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            return False, {"error": reply.err.payload.to_string(errors="replace")}
+    return None
+
+
 def free_port() -> int:
     """A TCP port on 127.0.0.1 that is free right now (tests and `crawld sim`)."""
     import socket

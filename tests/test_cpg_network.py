@@ -10,12 +10,12 @@ import pytest
 
 from crawld import gaits, phase
 from crawld.config import CpgConfig, FeedbackConfig
+from crawld.cpg import Cpg, record
+from crawld.robot import LIMBS
 
 # The network is specified at the paper-range reference cadence (0.6 Hz stance, 1.2 Hz swing);
 # the robot's tuned default cadence is checked by the gait tests.
 REF = {"omega_stance": 1.2 * np.pi, "omega_swing": 2.4 * np.pi}
-from crawld.cpg import Cpg, record
-from crawld.robot import LIMBS
 
 NO_FEEDBACK = FeedbackConfig(fast=False, stop=False)
 

@@ -48,6 +48,13 @@ def test_lags_near_zero_average_on_the_circle():
     assert 0.0 <= lags["RLeg"] < 360.0
 
 
+def test_a_lag_just_under_a_full_cycle_rounds_to_0_not_360():
+    assert phase.round_lag(359.96, 1) == 0.0
+    assert phase.round_lag(359.94, 1) == 359.9
+    assert phase.round_lag(180.04, 1) == 180.0
+    assert math.isnan(phase.round_lag(math.nan, 2))
+
+
 def test_too_short_records_give_nan_not_an_error():
     t = np.linspace(0, 1, 101)
     y = np.ones((101, 4))

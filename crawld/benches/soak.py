@@ -26,7 +26,7 @@ import time
 import numpy as np
 
 from crawld import protocol
-from crawld.zsession import free_port, open_session
+from crawld.zsession import free_port, open_session, query_json
 
 ROBOT = "soak"
 GOAL_RSS_MB = 5.0  # issue 9: RSS growth ≤ 5 MB over 10 minutes, 0 overruns
@@ -54,12 +54,13 @@ class _Peer:
         self._sub = self.s.declare_subscriber(protocol.keys(ROBOT)["command"], self._on_cmd)
 
     def _on_cmd(self, sample) -> None:
-        raw = sample.payload.to_bytes()
-        if len(raw) >= protocol.HEADER.size:
-            stamp = protocol.HEADER.unpack_from(raw)[6]
-            with self._lock:
-                self._stamps.append(stamp)
-                self.commands += 1
+        try:
+            stamp = protocol.decode_command(sample.payload.to_bytes()).stamp_ns
+        except protocol.ProtocolError:
+            return
+        with self._lock:
+            self._stamps.append(stamp)
+            self.commands += 1
 
     def take_stamps(self) -> np.ndarray:
         with self._lock:
@@ -67,10 +68,7 @@ class _Peer:
         return np.asarray(out, dtype=np.int64)
 
     def query(self, key: str, payload=None, timeout: float = 2.0):
-        for r in self.s.get(key, payload=payload, timeout=timeout):
-            res = r.ok if r.ok is not None else r.err
-            return r.ok is not None, json.loads(res.payload.to_string())
-        return None
+        return query_json(self.s, key, payload, timeout)
 
     def status(self) -> dict | None:
         r = self.query(f"crawl/{ROBOT}/status")
@@ -107,11 +105,12 @@ def _recover(peer: _Peer, st: dict, events: list, t: float) -> None:
     _start_crawling(peer)
 
 
-def _intervals_us(stamps: np.ndarray, period_us: float) -> dict:
-    """|command interval − period| in µs: the loop's wake-up plus compute variation."""
-    if len(stamps) < 3:
+def _deviation_us(intervals_ns: np.ndarray, period_us: float, min_n: int = 1) -> dict:
+    """|command interval − period| in µs (the loop's wake-up plus compute variation): p50, p99,
+    max, or None each with fewer than min_n intervals."""
+    if len(intervals_ns) < min_n:
         return {"p50": None, "p99": None, "max": None}
-    dev = np.abs(np.diff(stamps) / 1e3 - period_us)
+    dev = np.abs(intervals_ns / 1e3 - period_us)
     p50, p99 = np.percentile(dev, [50, 99])
     return {"p50": round(float(p50), 1), "p99": round(float(p99), 1),
             "max": round(float(dev.max()), 1)}
@@ -175,7 +174,7 @@ def main(args, cfg) -> int:
         rerun = f"off (--rerun save= failed: exit {daemon.returncode}, see {tmp}/daemon.log)"
         print(f"soak: {rerun}", file=sys.stderr)
         daemon = _spawn(daemon_argv, os.path.join(tmp, "daemon-norerun.log"))
-    samples, events, all_stamps = [], [], []
+    samples, events, all_intervals = [], [], []
     print(f"soak: {minutes:g} min realtime sim + daemon (--rerun {rerun}), sample every "
           f"{every:g} s, load {os.getloadavg()[0]:.2f} on {os.cpu_count()} cpus", flush=True)
     try:
@@ -193,13 +192,14 @@ def main(args, cfg) -> int:
                                        f" log in {tmp}")
             st = peer.status() or {}
             stamps = peer.take_stamps()
-            all_stamps.append(np.diff(stamps))
+            intervals = np.diff(stamps)
+            all_intervals.append(intervals)
             lp = st.get("loop", {})
             row = {"t_s": round(t, 1), "daemon_rss_mb": rss_mb(daemon.pid),
                    "bridge_rss_mb": rss_mb(bridge.pid), "mode": st.get("mode"),
                    "ticks": lp.get("ticks"), "overruns": lp.get("overruns"),
                    "jitter_us": lp.get("jitter_us"), "compute_us": lp.get("compute_us"),
-                   "cmd_interval_us": _intervals_us(stamps, period_us),
+                   "cmd_interval_us": _deviation_us(intervals, period_us, min_n=2),
                    "commands": int(len(stamps)), "telemetry_drops": st.get("telemetry_drops"),
                    "load1": round(os.getloadavg()[0], 2),
                    "rrd_mb": round(os.path.getsize(rrd) / 2**20, 2) if os.path.exists(rrd) else None}
@@ -217,19 +217,18 @@ def main(args, cfg) -> int:
         peer.close()
         rc_d = _stop(daemon)
         rc_b = _stop(bridge)
-    out = _result(minutes, samples, events, all_stamps, warmup, period_us, cfg, rerun, rc_d, rc_b)
+    out = _result(minutes, samples, events, all_intervals, warmup, period_us, cfg, rerun, rc_d, rc_b)
     _print(out)
     if args.json:
         print(json.dumps(out))
     return 0
 
 
-def _result(minutes, samples, events, all_stamps, warmup, period_us, cfg, rerun, rc_d, rc_b):
+def _result(minutes, samples, events, all_intervals, warmup, period_us, cfg, rerun, rc_d, rc_b):
     t_min = np.array([s["t_s"] for s in samples]) / 60
     warm = int(np.searchsorted(t_min, warmup / 60))
     warm = min(warm, len(samples) - 1)
-    intervals = np.concatenate(all_stamps) if all_stamps else np.zeros(0)
-    dev = np.abs(intervals / 1e3 - period_us)
+    intervals = np.concatenate(all_intervals) if all_intervals else np.zeros(0)
     last = samples[-1]
     loads = [s["load1"] for s in samples]
     return {
@@ -243,9 +242,7 @@ def _result(minutes, samples, events, all_stamps, warmup, period_us, cfg, rerun,
         "jitter_us": last["jitter_us"],
         "compute_us": last["compute_us"],
         "cmd_interval_us": {
-            "p50": round(float(np.percentile(dev, 50)), 1) if len(dev) else None,
-            "p99": round(float(np.percentile(dev, 99)), 1) if len(dev) else None,
-            "max": round(float(dev.max()), 1) if len(dev) else None,
+            **_deviation_us(intervals, period_us),
             "p99_per_window_max": max((s["cmd_interval_us"]["p99"] or 0) for s in samples)},
         "commands": int(len(intervals)),
         "faults": events,

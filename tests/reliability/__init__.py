@@ -21,7 +21,7 @@ import zenoh
 
 from crawld import protocol, safety
 from crawld.config import Config
-from crawld.zsession import open_session
+from crawld.zsession import open_session, query_json
 
 from ..conftest import endpoint, wait_for
 
@@ -64,10 +64,7 @@ class Observer:
 
     def query(self, key: str, payload=None, timeout: float = 2.0):
         """(ok, obj) of the one reply, or None when nobody answered."""
-        for r in self.s.get(key, payload=payload, timeout=timeout):
-            res = r.ok if r.ok is not None else r.err
-            return r.ok is not None, json.loads(res.payload.to_string())
-        return None
+        return query_json(self.s, key, payload, timeout)
 
     def status(self, timeout: float = 2.0) -> dict | None:
         r = self.query(f"crawl/{self.robot}/status", timeout=timeout)
