@@ -111,6 +111,9 @@ class SimWorld:
         self._push_force = (0.0, 0.0, 0.0)
         self._push_steps = 0
         self._acc = np.array([0.0, 0.0, GRAVITY])
+        self._gyro = np.zeros(3)
+        self._gyro_rng = np.random.default_rng([self.seed, 1])  # its own stream: same physics
+        self._gyro_bias = np.full(3, math.radians(sim.gyro_bias_dps))
         self._stiffness = np.ones(robot.N_JOINTS)
         posture = crawl_posture_vector()
         jitter = np.random.default_rng(self.seed).uniform(-1, 1, robot.N_JOINTS)
@@ -241,12 +244,17 @@ class SimWorld:
                     self._push_steps -= 1
                 p.stepSimulation(physicsClientId=c)
         self.steps += n
-        v0 = self._state[3]
+        v0, r0 = self._state[3], self._state[2]
         self._state = self._base_state()
         # accelerometer: mean acceleration over the steps, as specific force in the torso frame
         a = (self._state[3] - v0) / (n * self.dt)
         a[2] += GRAVITY
         self._acc = self._state[2].T @ a
+        # gyroscope: the mean body rate over the steps (a real gyro is band-limited: sampling
+        # the instantaneous rate would alias the impacts), plus bias and white noise
+        noise = math.radians(self.cfg.sim.gyro_noise_dps)
+        self._gyro = (kin.rotation_vector(r0.T @ self._state[2]) / (n * self.dt)
+                      + self._gyro_bias + noise * self._gyro_rng.standard_normal(3))
 
     # -- state -----------------------------------------------------------------------------
 
@@ -293,7 +301,7 @@ class SimWorld:
         dq = np.zeros(robot.N_JOINTS)
         q[self._sim] = [s[0] for s in states]
         dq[self._sim] = [s[1] for s in states]
-        pos, orn, r, _, w = self._state
+        pos, orn = self._state[0], self._state[1]
         contacts = 0
         for i in self._contacts():
             contacts |= self._bits[i]
@@ -301,5 +309,5 @@ class SimWorld:
             seq=0, stamp_ns=0, sim_time=self.sim_time, ack=0, q=q, dq=dq,
             stiffness=self._stiffness.copy(),
             imu_angle=np.array(p.getEulerFromQuaternion(orn)),  # AngleX, AngleY, AngleZ
-            gyro=r.T @ w, acc=self._acc.copy(), contacts=contacts,
+            gyro=self._gyro.copy(), acc=self._acc.copy(), contacts=contacts,
             pose=np.concatenate([pos, orn]), pose_valid=True)

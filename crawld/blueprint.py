@@ -67,6 +67,8 @@ def build(cfg, hidden: tuple[str, ...] = (), rate_hz: float = 100.0) -> rrb.Blue
     side = rrb.Vertical(
         *joints,
         rrb.TimeSeriesView(name="Speed, turn: command and ramped", origin="/cmd", time_ranges=window),
+        rrb.TimeSeriesView(name="Heading (deg) and yaw rate (°/s): set-point vs gyro",
+                           origin="/steering", time_ranges=window),
         rrb.TimeSeriesView(name="Loop jitter, compute (µs)", origin="/loop", time_ranges=window),
         rrb.TextLogView(name="Events", origin="/events"),
     )

@@ -50,6 +50,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seconds", type=float, default=20.0)
     p.add_argument("--speed", type=float)
     p.add_argument("--turn", type=float)
+    p.add_argument("--vx", type=float, help="forward speed set-point, m/s (cmd/vel)")
+    p.add_argument("--wz", type=float, help="yaw-rate set-point, rad/s, CCW + (cmd/vel)")
     p.add_argument("--gait")
     p.add_argument("--seed", type=int)
     p.add_argument("--realtime", action="store_true", help="wall-clock paced (default lockstep)")
@@ -84,8 +86,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", metavar="R", default="nao")
     p.add_argument("--connect", metavar="EP", action="append")
     p.add_argument("--timeout", type=float, default=2.0, help="seconds to wait for the daemon")
-    p.add_argument("verb", choices=["speed", "turn", "gait", "start", "stop", "rest", "status", "mode"])
+    p.add_argument("verb", choices=["speed", "turn", "gait", "start", "stop", "rest", "status",
+                                    "mode", "vel"])
     p.add_argument("value", nargs="?")
+    p.add_argument("value2", nargs="?", metavar="WZ", help="vel VX WZ: m/s and rad/s")
     p.add_argument("--json", action="store_true")
 
     p = sub.add_parser("cpg", help="the CPG alone, open loop")

@@ -18,7 +18,14 @@ def main(args, cfg) -> int:
     if verb in VALUE_VERBS and value is None:
         print(f"ctl {verb}: a value is required", file=sys.stderr)
         return 1
-    if verb in MODE_VERBS:
+    if verb == "vel":
+        try:
+            vx, wz = float(value), float(args.value2)
+        except (TypeError, ValueError):
+            print("ctl vel: expected VX WZ, two numbers (m/s, rad/s)", file=sys.stderr)
+            return 1
+        key, payload = f"crawl/{robot}/cmd/vel", json.dumps({"vx": vx, "wz": wz})
+    elif verb in MODE_VERBS:
         key, payload = f"crawl/{robot}/cmd/mode", verb
     elif verb == "status":
         key, payload = f"crawl/{robot}/status", None

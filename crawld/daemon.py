@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import os
 import signal
 import threading
@@ -26,7 +27,7 @@ from crawld.zsession import control_publisher, open_session, reply_json
 
 log = logging.getLogger("crawld.daemon")
 
-CMD_FIELDS = ("speed", "turn", "gait", "mode")
+CMD_FIELDS = ("speed", "turn", "gait", "mode", "vel")
 LOCKSTEP_TIMEOUT_S = 2.0
 
 
@@ -105,7 +106,7 @@ class Daemon:
 
     def handle(self, field: str, raw: bytes) -> tuple[bool, dict]:
         try:
-            value = commands.parse(field, raw, self.cfg.commands)
+            value = commands.parse(field, raw, self.cfg.commands, self.cfg.turn)
             with self.lock:
                 new = self.ctl.command(field, value)
                 self._note_mode()
@@ -229,7 +230,9 @@ class Daemon:
             tick=self.ticker.ticks, t=s.sim_time, x=c.cpg.x.copy(), y=c.cpg.y.copy(),
             q_target=q.copy(), q_meas=s.q, imu=s.imu_angle, pose=s.pose, pose_valid=s.pose_valid,
             speed_cmd=c.speed_cmd, turn_cmd=c.turn_cmd, speed=c.speed, turn=c.turn,
-            jitter_us=jitter, compute_us=self._compute_ns / 1000.0, mode=c.mode))
+            jitter_us=jitter, compute_us=self._compute_ns / 1000.0, mode=c.mode,
+            steering=(math.degrees(c.estimator.heading), math.degrees(c.estimator.heading_mean),
+                      c.steering.rate_cmd, math.degrees(c.estimator.rate_mean), c.steering.u)))
 
     def run(self, until=None) -> None:
         """Tick until stop is set (or until(daemon) returns True)."""

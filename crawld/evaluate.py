@@ -88,6 +88,7 @@ def _loop(cfg: Config, world, seconds, seed, speed, turn, gait) -> Run:
     out = {"sim_seconds": round(n * period, 4)}
     out.update(summary.summarize(t, pose, imu[:, 0], ys))
     out["fell"] = bool(fell)
+    out["yaw_rate_cmd_dps"] = ctl.snapshot()["yaw_rate_cmd_dps"]
     out["realtime_factor"] = round(n * period / wall, 3) if wall > 0 else None
     out["seed"] = seed
     return Run(t, pose, imu, xs, ys, qm, qc, out)

@@ -68,6 +68,15 @@ def rot_z(a: float) -> np.ndarray:
     return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
 
 
+def rotation_vector(r: np.ndarray) -> np.ndarray:
+    """Axis × angle (rad) of the rotation matrix r (the log map), for angles below π."""
+    c = min(1.0, max(-1.0, (np.trace(r) - 1.0) / 2.0))
+    angle = float(np.arccos(c))
+    v = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]]) / 2.0
+    s = np.sin(angle)
+    return v * (angle / s) if s > 1e-9 else v
+
+
 def _t(p=(0.0, 0.0, 0.0), r: np.ndarray | None = None) -> np.ndarray:
     m = np.eye(4)
     if r is not None:

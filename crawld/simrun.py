@@ -87,7 +87,12 @@ def run_sim(args, cfg: Config) -> dict:
 
         def starter(dd: Daemon, *_):  # on the first tick: the controller has a sample now
             dd.on_tick.remove(starter)
-            for field, value in (("speed", args.speed), ("turn", args.turn),
+            vel = None
+            if args.vx is not None or args.wz is not None:
+                vel = json.dumps({"vx": args.vx if args.vx is not None else
+                                  float(np.interp(1.0, *zip(*cfg.commands.speed_curve))),
+                                  "wz": args.wz or 0.0})
+            for field, value in (("speed", args.speed), ("turn", args.turn), ("vel", vel),
                                  ("gait", args.gait), ("mode", "start")):
                 if value is not None:
                     ok, reply = dd.handle(field, str(value).encode())
@@ -120,6 +125,11 @@ def run_sim(args, cfg: Config) -> dict:
     out = {"sim_seconds": round(float(rec.t[i - 1] - rec.t[0]) + d.period, 4)}
     out.update(summary.summarize(rec.t[:i], rec.pose[:i], rec.roll[:i], rec.y[:i]))
     out["fell"] = bool(rec.fell)
+    st = d.ctl.snapshot()
+    out["yaw_rate_cmd_dps"] = st["yaw_rate_cmd_dps"]
+    out["heading_estimate_deg"] = st["heading_deg"]
+    if args.vx is not None:
+        out["speed_cmd_mps"] = args.vx
     out["realtime_factor"] = round(out["sim_seconds"] / wall, 3) if wall > 0 else None
     out["loop"] = d.ticker.summary()
     out["seed"] = seed

@@ -25,7 +25,8 @@ import numpy as np
 from crawld.config import Config
 
 COLUMNS = ("speed", "turn", "omega_stance", "omega_swing", "seed", "seconds", "distance_m",
-           "lateral_m", "heading_change_deg", "steady_speed_mps", "turn_rate_dps", "fell",
+           "lateral_m", "heading_change_deg", "steady_speed_mps", "turn_rate_dps", "yaw_rate_cmd_dps",
+           "fell",
            "max_roll_deg", "lag_RArm", "lag_LLeg", "lag_RLeg", "lag_error_deg", "period_s",
            "duty", "pitch_variation", "roll_variation")
 
@@ -48,12 +49,11 @@ def parse_list(text: str, name: str, lo: float, hi: float, lo_open: bool = False
 
 def point(cfg: Config, speed: float, turn: float, seconds: float, seed: int | None = None) -> dict:
     """One grid point: a lockstep run and its row of COLUMNS."""
-    from crawld import evaluate, gaits, phase, summary
+    from crawld import evaluate, gaits, phase
 
     run = evaluate.run(cfg, seconds, seed=seed, speed=speed, turn=turn)
     s, t, y = run.summary, run.t, run.y
     half = len(t) // 2
-    hd = np.unwrap(summary.heading(run.pose[:, 3:7]))
     lags = s["phase_lags_deg"]
     row = {
         "speed": speed, "turn": turn,
@@ -61,7 +61,8 @@ def point(cfg: Config, speed: float, turn: float, seconds: float, seed: int | No
         "seed": s["seed"], "seconds": seconds,
         **{k: s[k] for k in ("distance_m", "lateral_m", "heading_change_deg", "steady_speed_mps",
                              "fell", "max_roll_deg")},
-        "turn_rate_dps": math.degrees(hd[-1] - hd[half]) / (t[-1] - t[half]),
+        "turn_rate_dps": s["yaw_rate_dps"],  # ground truth, over whole cycles (crawld.summary)
+        "yaw_rate_cmd_dps": s["yaw_rate_cmd_dps"],
         **{f"lag_{k}": lags.get(k, math.nan) for k in ("RArm", "LLeg", "RLeg")},
         "lag_error_deg": phase.lag_error(lags, gaits.expected_lags(cfg.cpg.gait)) if lags else math.nan,
         "period_s": phase.period(t, y[:, 0], since=t[half]),
@@ -101,6 +102,35 @@ def stable_range(rows: list[dict], around: float = 1.0) -> tuple[float, float] |
         return None
     having = [r for r in runs if r[0] <= around <= r[1]]
     return having[0] if having else max(runs, key=lambda r: r[1] - r[0])
+
+
+def tracked(row: dict) -> bool:
+    """The steering acceptance for one run: mean yaw rate over the second half within ±25 % of
+    the set-point (or ±0.3 °/s, whichever is larger), never the wrong sense; no fall."""
+    want, got = row.get("yaw_rate_cmd_dps"), row["turn_rate_dps"]
+    if want is None or row["fell"] or not math.isfinite(got):
+        return False
+    if want != 0 and got * want <= 0:
+        return False
+    return abs(got - want) <= max(0.25 * abs(want), 0.3)
+
+
+def tracking_table(rows: list[dict]) -> str:
+    """Markdown: per speed and turn, the set-point and each seed's measured yaw rate (°/s);
+    ✗ marks a run outside `tracked`."""
+    seeds = sorted({r["seed"] for r in rows})
+    head = ("| speed | turn | set-point °/s | " + " | ".join(f"seed {n}" for n in seeds)
+            + " | steady m/s |\n|---|---|---|" + "---|" * len(seeds) + "---|")
+    lines = [head]
+    for (sp, t), rs in groupby(sorted(rows, key=lambda r: (r["speed"], r["turn"], r["seed"])),
+                               key=lambda r: (r["speed"], r["turn"])):
+        rs = list(rs)
+        want = rs[0].get("yaw_rate_cmd_dps")
+        cells = [f"{r['turn_rate_dps']:+.2f}{'' if tracked(r) else ' ✗'}" for r in rs]
+        v = np.mean([r["steady_speed_mps"] for r in rs])
+        lines.append(f"| {sp:g} | {t:+g} | {'—' if want is None else f'{want:+.2f}'} | "
+                     + " | ".join(cells) + f" | {v:.3f} |")
+    return "\n".join(lines)
 
 
 def _mean_by(rows: list[dict], key: str, group: str, value: str) -> list[tuple[float, float, float, bool]]:
@@ -201,5 +231,9 @@ def main(args, cfg: Config) -> int:
     rng = stable_range(rows)
     print("stable speed range (no fall, forward, lags within 10°, every turn and seed): "
           + (f"[{rng[0]:g}, {rng[1]:g}]" if rng else "none"))
+    if cfg.turn.control == "closed":
+        table = tracking_table(rows)
+        (out / "tracking.md").write_text(table + "\n")
+        print("yaw-rate tracking (✗: outside ±25 % / ±0.3 °/s or the wrong sense):\n" + table)
     print(f"wrote {out / 'sweep.csv'}, " + ", ".join(str(p) for p in figs))
     return 0

@@ -47,6 +47,9 @@ TORSO = "/world/torso"  # Points3D torso position (valid poses only)
 ROLL, PITCH, YAW = "/torso/roll", "/torso/pitch", "/torso/yaw"  # Scalars, deg
 PITCH_ROLL = "/torso/pitch_roll"  # LineStrips2D (pitch, roll) deg segments
 SPEED, TURN = "/cmd/speed", "/cmd/turn"  # Scalars [command, ramped]
+HEADING = "/steering/heading_deg"  # Scalars [estimate, cycle mean], deg (gyro, not ground truth)
+YAW_RATE = "/steering/yaw_rate_dps"  # Scalars [set-point, measured cycle mean], °/s
+EFFORT = "/steering/effort"  # Scalars: turn effort u (|u| > 1: stride asymmetry too)
 JITTER, COMPUTE = "/loop/jitter_us", "/loop/compute_us"
 DROPS = "/telemetry/drops"  # Scalars, one row per batch
 EVENTS = "/events"  # TextLog
@@ -73,6 +76,8 @@ class TickRecord:
     jitter_us: float
     compute_us: float
     mode: str
+    steering: tuple = (0.0, 0.0, 0.0, 0.0, 0.0)  # heading, heading mean (deg), set-point,
+    #                                              measured yaw rate (°/s), effort
 
 
 def parse_spec(spec: str) -> tuple[str, str]:
@@ -252,6 +257,10 @@ class Telemetry:
             rec.log(path, rr.SeriesLines(names=[name]), static=True)
         for path, name in ((SPEED, "speed"), (TURN, "turn")):
             rec.log(path, rr.SeriesLines(names=[f"{name} command", f"{name} ramped"]), static=True)
+        for path, names in ((HEADING, ["heading (gyro)", "heading, cycle mean"]),
+                            (YAW_RATE, ["yaw rate set-point", "yaw rate, cycle mean"]),
+                            (EFFORT, ["turn effort"])):
+            rec.log(path, rr.SeriesLines(names=names), static=True)
         rec.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         if self._model is not None:
             self._model.tree.log_urdf_to_recording(rec)
@@ -334,6 +343,10 @@ class Telemetry:
         self._strips(PITCH_ROLL, idx, deg[:, [1, 0]])
         scalars(SPEED, [[r.speed_cmd, r.speed] for r in recs])
         scalars(TURN, [[r.turn_cmd, r.turn] for r in recs])
+        st = np.array([r.steering for r in recs], dtype=float)
+        scalars(HEADING, st[:, 0:2])
+        scalars(YAW_RATE, st[:, 2:4])
+        scalars(EFFORT, st[:, 4])
         scalars(JITTER, [r.jitter_us for r in recs])
         scalars(COMPUTE, [r.compute_us for r in recs])
         self._put(DROPS, [rr.TimeColumn("tick", sequence=tick[-1:]),

@@ -1,9 +1,11 @@
-"""Turning (§III-C2, eq 9): turn ∈ [−1, 1] (+1 = full left, counter-clockwise from above) →
-hip-roll amplitudes Al, Ar and per-side stride factors. Pure.
+"""Turning (§III-C2, eq 9): a turn effort (+ = left, counter-clockwise from above) → hip-roll
+amplitudes Al, Ar and per-side stride factors. Pure.
 
-Methods (config `turn.method`): `hiproll` (default) is the paper's — different hip-roll
-amplitudes on the two sides; `stride` shortens the pitch strokes (ShoulderPitch, HipPitch) on the
-inner side; `both` does the two together (turns about 6× harder, nearly on the spot).
+Open loop (`turn.control = "open"`, the paper's): turn ∈ [−1, 1] is the effort, by
+`turn.method`: `hiproll` — different hip-roll amplitudes on the two sides (eq 9); `stride` —
+shorter pitch strokes (ShoulderPitch, HipPitch) on the inner side; `both` — the two together.
+Closed loop (crawld.steering): the effort |u| ≤ 1 moves Al/Ar, and beyond 1 the inner strokes
+shorten as well, where hip roll alone cannot reach the rate (`allocate`).
 docs/gait.md has the measured turn rates of each.
 """
 
@@ -19,16 +21,42 @@ def hip_roll_amplitudes(turn: float, ext: ExtendedConfig, cfg: TurnConfig) -> tu
     base = ext.hip_roll_amp
     if cfg.method == "stride":
         return base, base
-    diff = min(cfg.diff_max, base) * abs(turn)
+    diff = min(cfg.diff_max, base) * min(abs(turn), 1.0)
     return (base - diff if turn > 0 else base), (base - diff if turn < 0 else base)
+
+
+def _shorten(turn: float, g: float) -> tuple[float, float]:
+    return (1.0 - g, 1.0) if turn > 0 else (1.0, 1.0 - g)
 
 
 def stride_factors(turn: float, cfg: TurnConfig) -> tuple[float, float]:
     """(left, right) multipliers of the pitch strokes: 1 − stride_gain·|turn| on the inner side."""
     if cfg.method == "hiproll":
         return 1.0, 1.0
-    g = cfg.stride_gain * abs(turn)
-    return (1.0 - g, 1.0) if turn > 0 else (1.0, 1.0 - g)
+    return _shorten(turn, cfg.stride_gain * abs(turn))
+
+
+def effort_max(cfg: TurnConfig) -> float:
+    """Largest closed-loop effort: 1 (hip roll) plus the stride range in units of stride_gain."""
+    return 1.0 + (cfg.stride_max / cfg.stride_gain if cfg.stride_gain > 0 else 0.0)
+
+
+def allocate(u: float, ext: ExtendedConfig, cfg: TurnConfig, speed: float = 1.0):
+    """Closed-loop effort u → (al, ar, stride): hip roll first (eq 9), then stride asymmetry
+    (not below turn.stride_min_speed, where it does not steer)."""
+    hr = max(-1.0, min(1.0, u))
+    diff = min(cfg.diff_max, ext.hip_roll_amp) * abs(hr)
+    base = ext.hip_roll_amp
+    al, ar = (base - diff if hr > 0 else base), (base - diff if hr < 0 else base)
+    extra = max(0.0, abs(u) - 1.0) * cfg.stride_gain
+    top = cfg.stride_max if speed >= cfg.stride_min_speed else 0.0
+    return al, ar, _shorten(u, min(extra, top))
+
+
+def open_loop(turn: float, ext: ExtendedConfig, cfg: TurnConfig):
+    """The paper's eq 9 mapping: (al, ar, stride) straight from turn."""
+    al, ar = hip_roll_amplitudes(turn, ext, cfg)
+    return al, ar, stride_factors(turn, cfg)
 
 
 def rol(al: float, ar: float) -> float:

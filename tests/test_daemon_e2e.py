@@ -73,10 +73,17 @@ def test_start_crawls_and_speed_turn_show_in_status_and_bad_commands_change_noth
         now = status(d)
         assert (now["speed"], now["turn"], now["gait"], now["mode"]) == (1.5, -0.5, "crawl",
                                                                         "crawling"), now
+    # the steering loop shows in status: a yaw-rate set-point, the gyro's estimate, saturation
+    for k in ("heading_deg", "yaw_rate_dps", "yaw_rate_cmd_dps", "steering_saturated"):
+        assert k in st, k
+    # cmd/vel: outside what the gait reaches is refused naming the range, state unchanged
+    r = ctl(d, "vel", "5", "0")
+    assert r.returncode == 1 and "vel.vx (m/s)" in r.stderr and "[0.035, 0.156]" in r.stderr, r.stderr
+    assert (status(d)["speed"], status(d)["turn"]) == (1.5, -0.5)
     # garbage bytes, put and queried, on every cmd key
     s = open_session([], [d])
     try:
-        for key in ("speed", "turn", "gait", "mode"):
+        for key in ("speed", "turn", "gait", "mode", "vel"):
             for junk in (b"", b"\xff\xfe\xfd", b"\x00" * 64, b'{"value": null}', b"1e999"):
                 s.put(f"crawl/{ROBOT}/cmd/{key}", junk)
                 replies = list(s.get(f"crawl/{ROBOT}/cmd/{key}", payload=junk, timeout=2.0))
@@ -86,6 +93,15 @@ def test_start_crawls_and_speed_turn_show_in_status_and_bad_commands_change_noth
     assert stack["daemon"].p.poll() is None
     now = status(d)
     assert (now["speed"], now["turn"], now["gait"], now["mode"]) == (1.5, -0.5, "crawl", "crawling")
+    # and a good vel command becomes speed and turn (a yaw-rate set-point of wz)
+    r = ctl(d, "vel", "0.124", "0")
+    assert r.returncode == 0, r.stderr
+    now = status(d)
+    assert now["speed"] == pytest.approx(1.0, abs=1e-6) and now["turn"] == 0
+    r = ctl(d, "vel", "0.1", "-0.02")
+    assert r.returncode == 0, r.stderr
+    wait_for(lambda: abs(status(d)["yaw_rate_cmd_dps"] + 1.146) < 0.01, timeout=10, every=0.1,
+             what="yaw-rate set-point of -0.02 rad/s")
 
 
 def test_bridge_killed_faults_quickly_and_a_restarted_bridge_crawls_again(stack):
@@ -138,7 +154,7 @@ def test_sim_summary_has_every_design_field_and_one_tick_per_period():
     res = json.loads(r.stdout.strip().splitlines()[-1])
     for k in ("sim_seconds", "distance_m", "lateral_m", "speed_mps", "steady_speed_mps",
               "heading_change_deg", "fell", "max_roll_deg", "phase_lags_deg", "realtime_factor",
-              "loop"):
+              "loop", "yaw_rate_dps", "yaw_rate_cmd_dps"):
         assert k in res, k
     assert set(res["phase_lags_deg"]) == {"RArm", "LLeg", "RLeg"}
     lp = res["loop"]

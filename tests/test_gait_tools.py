@@ -43,6 +43,21 @@ def test_sweep_writes_one_csv_row_per_grid_point_and_both_plots(tmp_path):
         img = mpimg.imread(out / name)
         assert img.shape[0] > 100 and img.shape[1] > 100 and img.std() > 0  # a drawn figure
     assert "sweep" in r.stderr  # the progress bar
+    assert "yaw-rate tracking" in r.stdout and (out / "tracking.md").exists()
+
+
+def _tr(want, got, fell=False):
+    return {"speed": 1.0, "turn": 1.0, "seed": 1, "yaw_rate_cmd_dps": want,
+            "turn_rate_dps": got, "fell": fell, "steady_speed_mps": 0.1}
+
+
+def test_tracking_holds_within_25_percent_or_0_3_dps_and_never_the_wrong_sense():
+    assert sweep.tracked(_tr(2.0, 2.45)) and not sweep.tracked(_tr(2.0, 2.55))
+    assert sweep.tracked(_tr(0.3, 0.55)) and not sweep.tracked(_tr(0.3, -0.05))  # wrong sense
+    assert sweep.tracked(_tr(0.0, -0.2)) and not sweep.tracked(_tr(2.0, 2.0, fell=True))
+    assert not sweep.tracked(_tr(None, 0.0))  # open loop: no set-point to track
+    table = sweep.tracking_table([_tr(2.0, 2.1), {**_tr(2.0, 0.1), "seed": 2}])
+    assert "| 1 | +1 | +2.00 | +2.10 | +0.10 ✗ |" in table
 
 
 def _row(speed, turn=0.0, v=0.1, fell=False, lag=1.0):

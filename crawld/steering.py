@@ -1,0 +1,65 @@
+"""The closed steering loop (beyond the paper, which turns open loop by eq 9). Pure.
+
+turn ∈ [−1, 1] → yaw-rate set-point r = turn × max_rate_dps(speed). The set-point is integrated
+into a reference heading, and a PI law on the heading error (plus a feed-forward of r) gives
+the turn effort u that crawld.turning.allocate turns into Al/Ar and stride asymmetry. At turn 0
+the reference stands still: the loop holds the heading it had when the command was given.
+Headings are the estimator's means over one gait cycle, so the crawl's own yaw oscillation is
+not corrected; the reference is compared lagged by half that window, as the mean is.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from crawld.config import TurnConfig
+from crawld.turning import effort_max
+
+
+def max_rate_dps(cfg: TurnConfig, speed: float) -> float:
+    """°/s at |turn| = 1 at this speed multiplier (the documented curve, interpolated)."""
+    pts = cfg.max_rate_dps
+    if not isinstance(pts, list):
+        return float(pts)
+    s, r = zip(*pts)
+    return float(np.interp(speed, s, r))
+
+
+class Steering:
+    def __init__(self, cfg: TurnConfig):
+        self.cfg = cfg
+        self.u_max = effort_max(cfg)
+        self.ref = 0.0  # reference heading, ° (the estimator's frame)
+        self.integral = 0.0  # ° s
+        self.u = 0.0
+        self.rate_cmd = 0.0  # °/s
+        self.saturated = False
+        self.error = 0.0  # °
+        self._retarget = True
+
+    def retarget(self) -> None:
+        """A new command (or a new start): hold from the heading the robot has now."""
+        self._retarget = True
+
+    def update(self, rate_cmd_dps: float, heading_mean_deg: float, window_s: float,
+               dt: float) -> float:
+        cfg = self.cfg
+        lag = rate_cmd_dps * window_s / 2  # the cycle mean trails the heading by half a window
+        if self._retarget:
+            self.ref, self.integral, self._retarget = heading_mean_deg + lag, 0.0, False
+        self.rate_cmd = rate_cmd_dps
+        self.ref += rate_cmd_dps * dt
+        # the reference never runs more than lead_deg ahead of the robot (no wind-up)
+        self.ref = min(max(self.ref, heading_mean_deg + lag - cfg.lead_deg),
+                       heading_mean_deg + lag + cfg.lead_deg)
+        e = self.ref - lag - heading_mean_deg
+        u = cfg.kff * rate_cmd_dps + cfg.kp * e + cfg.ki * self.integral
+        sat = abs(u) >= self.u_max
+        if not (sat and e * u > 0):  # integrate unless that drives further into saturation
+            self.integral += e * dt
+            if cfg.ki > 0:
+                cap = 2 * self.u_max / cfg.ki
+                self.integral = min(max(self.integral, -cap), cap)
+        self.error, self.saturated = e, sat
+        self.u = max(-self.u_max, min(self.u_max, u))
+        return self.u

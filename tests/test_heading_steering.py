@@ -1,0 +1,148 @@
+"""Heading estimation from the gyro and the closed steering loop, as pure functions: what the
+controller sees of a turn, and what it does about it."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from crawld import commands, heading, steering, turning
+from crawld.config import CommandConfig, ExtendedConfig, ImuConfig, TurnConfig
+from crawld.kinematics import rot_x, rot_y, rot_z
+
+DT = 0.01
+PITCH = math.radians(57.0)  # the crawl posture's torso pitch
+
+
+def body_gyro(yaw_rate: float, roll: float, pitch: float) -> np.ndarray:
+    """The body-frame gyro of a torso at (roll, pitch) turning about the world vertical."""
+    r = rot_z(0.3) @ rot_y(pitch) @ rot_x(roll)
+    return r.T @ np.array([0.0, 0.0, yaw_rate])
+
+
+@pytest.mark.parametrize("roll", [0.0, 0.2, -0.3])
+def test_yaw_rate_reads_a_turn_about_the_vertical_at_the_crawl_pitch(roll):
+    # at 57° pitch most of a turn shows on the gyro's x axis, not z: reading z alone is wrong
+    g = body_gyro(0.1, roll, PITCH)
+    assert heading.yaw_rate(g, roll, PITCH) == pytest.approx(0.1, rel=1e-9)
+    assert abs(g[2] - 0.1) > 0.04
+
+
+def test_bias_learned_while_still_keeps_heading_from_drifting():
+    est = heading.HeadingEstimator(ImuConfig(), DT)
+    rng = np.random.default_rng(0)
+    bias = np.radians([0.5, -0.5, 0.5])
+    angles = np.array([0.0, PITCH, 0.0])
+    noise = math.radians(0.05)
+    for _ in range(200):  # 2 s still in posture
+        g = bias + noise * rng.standard_normal(3)
+        est.update(g, angles, est.still(np.zeros(26), g), 0.8)
+    h0 = est.heading
+    for _ in range(6000):  # a minute crawling, not turning
+        est.update(bias + noise * rng.standard_normal(3), angles, False, 0.8)
+    assert abs(math.degrees(est.heading - h0)) < 1.0
+    # without the bias estimate the same minute would have drifted ~1 °/s
+    raw = heading.yaw_rate(bias, 0.0, PITCH)
+    assert math.degrees(raw) * 60 > 50
+
+
+def test_moving_joints_are_not_taken_for_stillness():
+    est = heading.HeadingEstimator(ImuConfig(), DT)
+    dq = np.zeros(26)
+    dq[3] = 0.5
+    assert not est.still(dq, np.zeros(3))
+    assert not est.still(np.zeros(26), np.radians([0, 0, 10.0]))
+    assert est.still(np.zeros(26), np.zeros(3))
+
+
+def test_cycle_mean_cancels_the_crawls_own_yaw_oscillation():
+    period, amp, turn = 0.8, math.radians(5.0), math.radians(2.0)
+    est = heading.HeadingEstimator(ImuConfig(), DT)
+    angles = np.array([0.0, PITCH, 0.0])
+    for i in range(1000):
+        t = i * DT
+        rate = turn + amp * 2 * math.pi / period * math.cos(2 * math.pi * t / period)
+        est.update(body_gyro(rate, 0.0, PITCH), angles, False, period)
+    assert math.degrees(est.rate_mean) == pytest.approx(2.0, abs=0.05)
+    assert abs(math.degrees(est.rate) - 2.0) > 5  # the instantaneous rate swings ±39 °/s
+
+
+def _plant(cfg: TurnConfig, gain_dps: float, drift_dps: float, rate_cmd: float, seconds: float,
+           stride_gain_dps: float = 0.0):
+    """A robot whose cycle-mean yaw rate is gain·(hip-roll effort) + stride + drift."""
+    st = steering.Steering(cfg)
+    h = 0.0
+    for _ in range(int(seconds / DT)):
+        u = st.update(rate_cmd, h, 0.8, DT)
+        hr = max(-1.0, min(1.0, u))
+        h += (gain_dps * hr + stride_gain_dps * (u - hr) + drift_dps) * DT
+    return st, h
+
+
+def test_heading_is_held_against_a_drift_at_turn_zero():
+    st, h = _plant(TurnConfig(), gain_dps=1.7, drift_dps=-0.6, rate_cmd=0.0, seconds=120)
+    assert abs(h) < 0.5
+    assert st.u > 0.3  # holding against a right drift takes a steady left effort
+    assert not st.saturated
+
+
+def test_yaw_rate_set_point_is_tracked_with_stride_beyond_hip_roll():
+    # hip roll alone gives 1.2 °/s; 2 °/s needs the stride asymmetry too
+    st, h = _plant(TurnConfig(), gain_dps=1.2, drift_dps=0.0, rate_cmd=2.0, seconds=60,
+                   stride_gain_dps=3.0)
+    assert h == pytest.approx(120.0, abs=4.0)
+    assert st.u > 1.0 and not st.saturated
+
+
+def test_an_unreachable_rate_is_reported_saturated_and_does_not_wind_up():
+    cfg = TurnConfig()
+    st, h = _plant(cfg, gain_dps=0.2, drift_dps=0.0, rate_cmd=-2.0, seconds=60)
+    assert st.saturated and st.u == -turning.effort_max(cfg)
+    assert st.ref - h >= -cfg.lead_deg - 2.0  # the reference stayed near the robot
+
+
+def test_allocate_moves_hip_roll_first_then_the_inner_stride():
+    ext, cfg = ExtendedConfig(), TurnConfig()
+    al, ar, stride = turning.allocate(0.5, ext, cfg)
+    assert al < ar == ext.hip_roll_amp and stride == (1.0, 1.0)
+    al, ar, stride = turning.allocate(-turning.effort_max(cfg), ext, cfg)
+    assert ar == pytest.approx(ext.hip_roll_amp - cfg.diff_max) and al == ext.hip_roll_amp
+    assert stride == pytest.approx((1.0, 1.0 - cfg.stride_max))
+
+
+def test_max_rate_follows_the_documented_curve_or_a_constant():
+    cfg = TurnConfig(max_rate_dps=[(0.5, 1.0), (1.5, 3.0)])
+    assert steering.max_rate_dps(cfg, 1.0) == pytest.approx(2.0)
+    assert steering.max_rate_dps(cfg, 2.0) == pytest.approx(3.0)
+    assert steering.max_rate_dps(TurnConfig(max_rate_dps=1.5), 0.7) == 1.5
+    assert all(steering.max_rate_dps(TurnConfig(), s) >= 1.5 for s in np.arange(0.5, 1.61, 0.05))
+
+
+def _vel(vx, wz) -> bytes:
+    return json.dumps({"vx": vx, "wz": wz}).encode()
+
+
+def test_vel_maps_vx_through_the_speed_curve_and_wz_to_the_rate_loop():
+    c, t = CommandConfig(), TurnConfig()
+    speed, turn, vx, wz = commands.parse("vel", _vel(0.124, 0.0), c, t)
+    assert speed == pytest.approx(1.0) and turn == 0.0 and vx == 0.124
+    speed, turn, vx, wz = commands.parse("vel", _vel(0.10, 0.03), c, t)
+    top = math.radians(steering.max_rate_dps(t, speed))
+    assert 0.6 < speed < 1.0 and turn * top == pytest.approx(0.03) and wz == 0.03
+    assert commands.parse("vel", _vel(0, 0), c, t) == (0.0, 0.0, 0.0, 0.0)
+
+
+@pytest.mark.parametrize("payload, names", [
+    (_vel(5, 0), "vel.vx (m/s)"), (_vel(0.1, 1.0), "vel.wz (rad/s)"), (_vel(0, 0.02), "vx 0"),
+    (b'{"vx": 0.1}', "exactly"), (b"0.1 0.0", "malformed"), (_vel("fast", 0), "vel.vx"),
+    (b'{"vx": NaN, "wz": 0}', "vel.vx")])
+def test_vel_outside_what_the_gait_reaches_is_refused_naming_the_range(payload, names):
+    with pytest.raises(commands.CommandError, match="vel") as e:
+        commands.parse("vel", payload, CommandConfig(), TurnConfig())
+    assert names in str(e.value)
+    if payload == _vel(5, 0):
+        lo, hi = commands.vx_range(CommandConfig())
+        assert f"[{round(lo, 4):g}, {round(hi, 4):g}]" in str(e.value)
