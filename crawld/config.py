@@ -64,15 +64,68 @@ class ExtendedConfig(_Section):
     hip_roll_amp: float = Field(0.141, ge=0, le=0.25, description="HipRoll amplitude (Al=Ar)")
     hip_roll_phase: Literal["swing", "x", "y"] = Field(
         "x", description="HipRoll follows max(0,−y), x or y of its leg cell")
+    # Knee lift in swing: eq 8's Gaussian in the leg cell's y (as the elbow's in its arm
+    # cell's), on the leg joints Fig 4 (right) couples to HipPitch; 0 = off, the knee drags.
+    knee_lift_roll: float = Field(0.0, ge=0, le=0.5, description="Fig 4 / eq 8: HipRoll "
+                                  "abduction at mid-swing, rad")
+    knee_lift_knee: float = Field(0.0, ge=0, le=0.5, description="Fig 4 / eq 8: KneePitch "
+                                  "extra flexion at mid-swing, rad")
+    knee_lift_tau: float = Field(2.47, gt=0, le=100, description="eq 8: τ of the leg Gaussian")
 
 
 class TurnConfig(_Section):
-    """Turning (eq 9): turn ∈ [−1, 1] → hip-roll amplitudes Al, Ar and/or stride asymmetry."""
+    """Turning (eq 9) and the closed steering loop (crawld.steering): turn ∈ [−1, 1] is a
+    yaw-rate set-point turn × max_rate_dps, tracked from the gyroscope; "open" is the paper's
+    eq 9 mapping of turn to Al, Ar (and/or stride asymmetry, by `method`)."""
 
-    # hiproll (the paper's) turns ±50° in 30 s while crawling on; stride/both spin near in place
+    # open by default for now: the closed loop tracks (docs/gait.md) but its cycle-to-cycle
+    # effort changes blur the Fig 9 limit cycle (pitch variation 0.145 vs 0.082, seed 2)
+    control: Literal["closed", "open"] = Field(
+        "open", description="closed: yaw-rate loop on the gyro; open: the paper's eq 9 map")
+    # open loop: hiproll (the paper's) turns ±50° in 30 s at speed 1; stride/both spin near in place
     method: Literal["hiproll", "stride", "both"] = "hiproll"
     diff_max: float = Field(0.1, ge=0.02, le=0.2, description="eq 9: |Al − Ar| at |turn| = 1")
     stride_gain: float = Field(0.4, ge=0, le=1, description="stride shortening at |turn| = 1")
+    # yaw-rate set-point at |turn| = 1, °/s, by speed: [[speed, °/s], ...] interpolated
+    # (measured reachable with docs/gait.md's tracking runs); a single number = every speed.
+    max_rate_dps: float | list[tuple[float, float]] = Field(
+        [(0.3, 0.3), (0.5, 2.0), (1.3, 2.0), (1.6, 1.5)], description="°/s at |turn| = 1 by speed")
+    kp: float = Field(0.35, ge=0, le=10, description="effort per ° of heading error")
+    ki: float = Field(0.1, ge=0, le=10, description="effort per °·s of heading error")
+    kff: float = Field(0.3, ge=0, le=10, description="effort per °/s of set-point")
+    lead_deg: float = Field(10.0, gt=0, le=90, description="the reference leads the heading by "
+                            "at most this (no wind-up while saturated), °")
+    # effort |u| ≤ 1 moves Al/Ar (eq 9, up to diff_max); beyond, up to 1 + stride_max/stride_gain,
+    # the inner strokes shorten too (where hip roll alone cannot reach the rate)
+    stride_max: float = Field(0.4, ge=0, le=1, description="largest stride shortening the loop "
+                              "adds beyond hip roll, 0 = hip roll only")
+    # below this speed stride asymmetry turns the crawl right whatever its side (open-loop
+    # table in docs/gait.md): the loop steers by hip roll alone there
+    stride_min_speed: float = Field(0.45, ge=0, le=10, description="no stride steering below")
+
+    @model_validator(mode="after")
+    def _curve(self):
+        pts = self.max_rate_dps
+        if isinstance(pts, list):
+            if not pts or any(not (math.isfinite(s) and math.isfinite(r) and r >= 0)
+                              for s, r in pts):
+                raise ValueError("max_rate_dps: expected [[speed, °/s >= 0], ...], non-empty")
+            if any(b[0] <= a[0] for a, b in zip(pts, pts[1:])):
+                raise ValueError("max_rate_dps: speeds must increase")
+        elif not (math.isfinite(pts) and 0 <= pts <= 90):
+            raise ValueError("max_rate_dps: expected 0..90 °/s or [[speed, °/s], ...]")
+        return self
+
+
+class ImuConfig(_Section):
+    """Heading and yaw-rate estimation (crawld.heading) from the gyroscope and IMU angles."""
+
+    bias_tau_s: float = Field(5.0, gt=0, le=3600, description="gyro bias averaging while still, s")
+    still_dq: float = Field(0.05, gt=0, le=10, description="still: every |joint velocity| below, rad/s")
+    still_gyro_dps: float = Field(3.0, gt=0, le=100, description="still: |gyro − bias| below, °/s")
+    window_cycles: int = Field(1, ge=1, le=10, description="gait cycles the means span, at least")
+    window_min_s: float = Field(1.0, ge=0, le=30, description="... and whole cycles at least this long, s")
+    window_max_s: float = Field(6.0, gt=0, le=60, description="longest window of the means, s")
 
 
 class CommandConfig(_Section):
@@ -82,6 +135,12 @@ class CommandConfig(_Section):
     # oscillating, above 1.6 the crawl stalls while turning. 0 (hold still) is always allowed.
     speed_min: float = Field(0.3, ge=0, le=10, description="lowest non-zero cmd/speed")
     speed_max: float = Field(1.6, ge=0, le=10, description="highest cmd/speed")
+    # cmd/vel vx → speed: the measured steady speed of the straight crawl (m/s) at each speed
+    # multiplier, interpolated; regenerate with `crawld sweep` (docs/gait.md)
+    # (closed steering loop, turn 0, 40 s, seeds 1-3; above 1.3 the crawl gets no faster)
+    speed_curve: list[tuple[float, float]] = Field(
+        [(0.3, 0.035), (0.6, 0.072), (1.0, 0.124), (1.3, 0.156)],
+        description="[[speed, m/s], ...], both increasing")
     speed_rate: float = Field(0.5, gt=0, le=100, description="ramp of speed, 1/s")
     turn_rate: float = Field(1.0, gt=0, le=100, description="ramp of turn, 1/s")
     gait_blend_s: float = Field(2.0, gt=0, le=60, description="coupling blend time on gait change")
@@ -90,6 +149,9 @@ class CommandConfig(_Section):
     def _range(self):
         if self.speed_min > self.speed_max:
             raise ValueError("speed_min must be <= speed_max")
+        c = self.speed_curve
+        if len(c) < 2 or any(b[0] <= a[0] or b[1] <= a[1] for a, b in zip(c, c[1:])):
+            raise ValueError("speed_curve: expected [[speed, m/s], ...], 2 or more, both increasing")
         return self
 
 
@@ -113,16 +175,26 @@ class LoopConfig(_Section):
 class DaemonConfig(_Section):
     bridge_timeout_ms: float = Field(100.0, ge=5, le=10000)
     posture_s: float = Field(2.0, gt=0, le=60, description="interpolate to the crawl posture")
-    rest_s: float = Field(2.0, gt=0, le=60, description="lower to the belly, then relax")
+    # rest and getting up play the keyframes of crawld/posture.py (REST, GETUP) over these
+    rest_s: float = Field(5.0, gt=0, le=60, description="lower from hands and knees to the "
+                          "belly (posture.REST), s")
+    rest_relax_s: float = Field(1.0, gt=0, le=30, description="then ramp stiffness to 0, s")
+    getup_s: float = Field(10.0, gt=0, le=120, description="`start` lying prone: back up to "
+                           "hands and knees (posture.GETUP), s")
     state_hz: float = Field(20.0, ge=1, le=200, description="rate of crawl/{robot}/state")
     autostart: bool = Field(False, description="start crawling once the bridge is up")
 
 
 class SafetyConfig(_Section):
     slew_scale: float = Field(1.0, gt=0, le=1.0, description="per-tick slew = scale·vmax·dt")
-    max_roll_deg: float = Field(40.0, gt=0, le=180)
-    min_pitch_deg: float = Field(-20.0, ge=-180, le=180)
-    max_pitch_deg: float = Field(75.0, ge=-180, le=180)
+    # Tilts from the IMU angles (crawld.safety.tilts). The key keeps its old name: it is the
+    # lateral tilt (the torso's left-right axis above/below horizontal), not the Euler roll.
+    max_roll_deg: float = Field(40.0, gt=0, le=90, description="|lateral tilt| beyond this → "
+                                "fall, ° (any posture, also lying prone)")
+    min_pitch_deg: float = Field(-20.0, ge=-180, le=180, description="forward tilt below this → "
+                                 "fall, ° (57° on hands and knees)")
+    max_pitch_deg: float = Field(75.0, ge=-180, le=180, description="forward tilt above this → "
+                                 "fall while on hands and knees; beyond it is lying prone, °")
     contact_fall: bool = Field(True, description="torso/head on the ground counts as a fall")
 
 
@@ -144,6 +216,10 @@ class SimConfig(_Section):
     contact_stiffness: float = Field(3e4, gt=0, le=1e7, description="N/m, hand/knee pads")
     contact_damping: float = Field(300.0, gt=0, le=1e5, description="N·s/m")
     spawn_jitter: float = Field(0.01, ge=0, le=0.2, description="± rad on spawn joints, by seed")
+    # A MEMS gyro's turn-on bias and white noise (docs/gait.md "Heading"): every axis gets the
+    # bias, each sample N(0, noise); the gyro reads the mean rate over the control period.
+    gyro_bias_dps: float = Field(0.2, ge=-10, le=10, description="gyro bias, °/s, every axis")
+    gyro_noise_dps: float = Field(0.05, ge=0, le=10, description="gyro noise, °/s rms per sample")
 
 
 class NaoqiConfig(_Section):
@@ -193,6 +269,7 @@ class Config(_Section):
     feedback: FeedbackConfig = FeedbackConfig()
     extended: ExtendedConfig = ExtendedConfig()
     turn: TurnConfig = TurnConfig()
+    imu: ImuConfig = ImuConfig()
     commands: CommandConfig = CommandConfig()
     loop: LoopConfig = LoopConfig()
     daemon: DaemonConfig = DaemonConfig()

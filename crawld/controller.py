@@ -11,10 +11,13 @@ Modes: idle → posture → crawling ⇄ paused → resting; fault (bridge lost,
 from __future__ import annotations
 
 import logging
+import math
 
 import numpy as np
 
 from crawld import extended, gaits, posture, robot, safety, turning
+from crawld.heading import HeadingEstimator, cycle_period
+from crawld.steering import Steering, max_rate_dps
 from crawld.commands import CommandError
 from crawld.config import Config
 from crawld.cpg import Cpg
@@ -39,6 +42,19 @@ def _ramp(value: float, target: float, rate: float, dt: float) -> float:
     return min(target, value + step) if target > value else max(target, value - step)
 
 
+def _along(q0: np.ndarray, frames, t: float) -> np.ndarray:
+    """Joint targets t s into keyframes [(posture, seconds)] played from q0, easing (smoothstep)
+    from each to the next; a posture None holds the joints where the previous one left them."""
+    prev = q0
+    for q, d in frames:
+        q = prev if q is None else q
+        if t < d:
+            return prev + _smooth(t / d) * (q - prev)
+        t -= d
+        prev = q
+    return prev
+
+
 class Controller:
     def __init__(self, cfg: Config, rng: np.random.Generator | None = None):
         self.cfg = cfg
@@ -58,6 +74,9 @@ class Controller:
         self.rested = False
         self.transitions: list[tuple[str, str, str]] = []  # (from, to, why) not yet published
         self.last_sensor: Sensor | None = None
+        self.estimator = HeadingEstimator(cfg.imu, 1.0 / cfg.loop.rate_hz)
+        self.steering = Steering(cfg.turn)
+        self._t, self._y0, self._onset, self._period = 0.0, 0.0, None, None
 
     # --- state ---------------------------------------------------------------------------
     def _enter(self, mode: str, why: str) -> None:
@@ -82,8 +101,42 @@ class Controller:
         s = self.last_sensor
         if s is None:
             return "no sensor sample from the bridge yet"
-        why = safety.fallen(s.imu_angle, self.cfg.safety, UPRIGHT_MARGIN)
+        # Lying on the belly (the rest posture) is a posture to start from: `start` gets up. Not
+        # straight after a fall, though: a fallen robot lands prone as often as not, limbs
+        # anywhere; `rest` (relax where it lies) and then `start` gets up from there.
+        lying = self.fault != "fallen"
+        why = safety.fallen(s.imu_angle, self.cfg.safety, UPRIGHT_MARGIN, lying=lying)
         return f"robot not back in posture: {why}" if why else ""
+
+    # The keyframes one entry into resting or posture plays, chosen once per entry from the
+    # robot as it was then (_enter makes a fresh _from_q, which is what marks a new entry).
+    _plan_for: np.ndarray | None = None
+    _plan_kind, _plan_frames = "", None
+
+    def _plan(self) -> tuple[str, list | None]:
+        """(kind, [(posture, seconds)]) of this entry. resting: "lower" (posture.REST from hands
+        and knees), "prone" (already lying on the belly: its last keyframe only), "fallen" (on a
+        side or its back: no motion, relax where it lies). posture: "getup" (posture.GETUP,
+        lying prone) or "" with None (interpolate to the crawl posture)."""
+        if self._plan_for is not self._from_q:
+            self._plan_for = self._from_q
+            s, sc, d = self.last_sensor, self.cfg.safety, self.cfg.daemon
+            lying = s is not None and safety.prone(s.imu_angle, sc)
+            kind, frames = "", None
+            if self.mode == "resting":
+                rest = posture.timed(posture.REST, d.rest_s)
+                if s is not None and safety.fallen(s.imu_angle, sc, lying=True):
+                    kind, frames = "fallen", []
+                elif lying:
+                    kind, frames = "prone", rest[-1:]
+                else:
+                    kind, frames = "lower", rest
+            elif self.mode == "posture" and lying:
+                kind, frames = "getup", posture.timed(posture.GETUP, d.getup_s)
+            self._plan_kind, self._plan_frames = kind, frames
+            if kind:
+                log.info("%s: %s over %.1f s", self.mode, kind, sum(f[1] for f in frames))
+        return self._plan_kind, self._plan_frames
 
     # --- commands ------------------------------------------------------------------------
     def command(self, field: str, value) -> dict:
@@ -92,6 +145,12 @@ class Controller:
             self.speed_cmd = value
         elif field == "turn":
             self.turn_cmd = value
+            self.steering.retarget()
+        elif field == "vel":
+            self.speed_cmd, self.turn_cmd, vx, wz = value
+            self.steering.retarget()
+            return {"speed": self.speed_cmd, "turn": self.turn_cmd, "vx": vx, "wz": wz,
+                    "gait": self.gait, "mode": self.mode}
         elif field == "gait":
             if value != self.gait:
                 self._k_from = self._current_coupling()
@@ -151,13 +210,20 @@ class Controller:
             self.q_cmd, self.stiff_cmd = s.q.copy(), s.stiffness.copy()
             self._from_q, self._from_s = self.q_cmd.copy(), self.stiff_cmd.copy()
         self._t_mode += dt
+        est = self.estimator
+        est.update(s.gyro, s.imu_angle, self.mode != "crawling" and est.still(s.dq, s.gyro),
+                   self._window(dt))
         if self._blend < 1.0:
             self._blend = min(1.0, self._blend + dt / cfg.commands.gait_blend_s)
             self.cpg.set_coupling(*self._current_coupling())
 
-        if self.mode in ("posture", "crawling", "paused"):
-            why = safety.fallen(s.imu_angle, cfg.safety)
-            if not why and self.mode != "posture" and cfg.safety.contact_fall and (
+        # Lying down, lying prone and getting up expect the torso on the ground and pitch beyond
+        # the crawl's limit; the lateral tilt limit holds throughout (a robot already fallen
+        # when `rest` came is only relaxed).
+        kind = self._plan()[0] if self.mode in ("posture", "resting") else ""
+        if self.mode in ("posture", "crawling", "paused", "resting") and kind != "fallen":
+            why = safety.fallen(s.imu_angle, cfg.safety, lying=kind in ("lower", "prone", "getup"))
+            if not why and self.mode in ("crawling", "paused") and cfg.safety.contact_fall and (
                     s.contact("Torso") or s.contact("Head")):
                 why = "torso or head touches the ground"
             if why:
@@ -183,20 +249,23 @@ class Controller:
                 self._from_q, self._from_s = s.q.copy(), s.stiffness.copy()
             return self._from_q, self._from_s
         if m == "posture":
-            u = _smooth(t / cfg.daemon.posture_s)
+            _, frames = self._plan()  # None: straight to the crawl posture; else getting up
+            total = cfg.daemon.posture_s if frames is None else sum(f[1] for f in frames)
             st = self._from_s + (ones - self._from_s) * _smooth(2 * t / cfg.daemon.posture_s)
-            if t >= cfg.daemon.posture_s:
+            if t >= total:
                 self._enter(self._after_posture, "posture reached")
-            return self._from_q + u * (self.posture - self._from_q), st
+            if frames is None:
+                u = _smooth(t / cfg.daemon.posture_s)
+                return self._from_q + u * (self.posture - self._from_q), st
+            return _along(self._from_q, frames, t), st
         if m == "resting":
-            half = cfg.daemon.rest_s / 2
-            u = _smooth(t / half)
-            q = self._from_q + u * (self.posture - self._from_q)
-            st = self._from_s * (1.0 - _smooth((t - half) / half))
-            if t >= cfg.daemon.rest_s and not self.rested:
+            _, frames = self._plan()  # lower to the belly (held stiffness), then relax
+            lower, relax = sum(f[1] for f in frames), cfg.daemon.rest_relax_s
+            st = self._from_s * (1.0 - _smooth((t - lower) / relax))
+            if t >= lower + relax and not self.rested:
                 self.rested = True
                 log.info("rest complete: stiffness off")
-            return (s.q.copy() if self.rested else q), st
+            return (s.q.copy() if self.rested else _along(self._from_q, frames, t)), st
         if m == "fault":
             if self.fault == "fallen":
                 relax = 1.0 - _smooth((t - FALL_HOLD_S) / FALL_RELAX_S)
@@ -207,8 +276,7 @@ class Controller:
 
     def _cpg_targets(self, s: Sensor, dt: float) -> np.ndarray:
         cfg = self.cfg
-        al, ar = turning.hip_roll_amplitudes(self.turn, cfg.extended, cfg.turn)
-        stride = turning.stride_factors(self.turn, cfg.turn)
+        al, ar, stride = self._steer(dt)
         x_meas = (extended.measured_x(s.q, self.posture, cfg.extended, stride)
                   if cfg.feedback.measured else None)
         if self.speed > 0:
@@ -217,6 +285,47 @@ class Controller:
                                    cfg.cpg.omega_swing * max(self.speed, 1e-3), cfg.cpg.mu,
                                    al, ar, stride)
         return self.posture + self.engage * (q - self.posture)
+
+    def _cycle(self, dt: float) -> float:
+        """The gait cycle, s, as the CPG runs it (LArm's stance onsets: feedback stretches the
+        cycle eq 6 alone predicts), eq 6's period until two onsets have been seen."""
+        self._t += dt
+        y0 = float(self.cpg.y[0])
+        if self._y0 <= 0.0 < y0 and self.speed > 0:
+            if self._onset is not None:
+                self._period = self._t - self._onset
+            self._onset = self._t
+        self._y0 = y0
+        if self._period is None or self.speed <= 0:
+            cfg = self.cfg.cpg
+            return cycle_period(cfg.omega_stance, cfg.omega_swing, self.speed)
+        return self._period
+
+    def _window(self, dt: float) -> float:
+        """The span of the heading means: whole gait cycles, at least imu.window_cycles of them
+        and at least imu.window_min_s (a fast crawl lurches: one short cycle is too noisy)."""
+        p, imu = self._cycle(dt), self.cfg.imu
+        return p * max(imu.window_cycles, math.ceil(imu.window_min_s / p - 1e-9))
+
+    def _steer(self, dt: float):
+        """(al, ar, stride) for this tick: the closed yaw-rate loop, or the paper's eq 9 map."""
+        cfg, st = self.cfg, self.steering
+        if cfg.turn.control == "open":
+            return turning.open_loop(self.turn, cfg.extended, cfg.turn)
+        # steer once the crawl is up to its commanded speed: while it starts or changes speed it
+        # cannot turn as asked, and a reference run ahead meanwhile would be caught up later
+        steady = self.engage >= 1.0 and abs(self.speed - self.speed_cmd) < 1e-6
+        crawling = self.mode == "crawling" and self.speed > 0
+        rate = self.turn * max_rate_dps(cfg.turn, self.speed) if crawling else 0.0
+        if crawling and steady:
+            st.u_max = (turning.effort_max(cfg.turn) if self.speed >= cfg.turn.stride_min_speed
+                        else 1.0)  # what the allocation can use at this speed
+            est = self.estimator
+            st.update(rate, math.degrees(est.heading_mean), est.window_s, dt)
+        else:  # not steering: keep the effort, start from the heading it has when steady
+            st.retarget()
+            st.rate_cmd, st.saturated = rate, False
+        return turning.allocate(st.u, cfg.extended, cfg.turn, self.speed)
 
     def snapshot(self) -> dict:
         """Small JSON-able view for status and state (called off the control thread)."""
@@ -228,4 +337,10 @@ class Controller:
             "gait": self.gait,
             "speed_effective": round(self.speed, 4),
             "turn_effective": round(self.turn, 4),
+            "heading_deg": round(math.degrees(self.estimator.heading), 3),
+            "yaw_rate_dps": round(math.degrees(self.estimator.rate_mean), 3),
+            "yaw_rate_cmd_dps": (round(self.steering.rate_cmd, 3)
+                                 if self.cfg.turn.control == "closed" else None),
+            "steering_saturated": bool(self.steering.saturated),
+            "steering_effort": round(self.steering.u, 3),
         }

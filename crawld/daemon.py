@@ -257,9 +257,13 @@ class Daemon:
                         s = self._sensor = None
             self.tick(s)
 
-    def shutdown(self, rest_timeout: float = 4.0) -> None:
-        """SIGTERM path: rest (lower, stiffness off), then stop."""
+    def shutdown(self, rest_timeout: float | None = None) -> None:
+        """SIGTERM path: rest (lie down, stiffness off), then stop; waits at most the rest's
+        own duration and a margin (a lost bridge must not hold the exit)."""
         self.notifier.stopping()
+        if rest_timeout is None:
+            d = self.cfg.daemon
+            rest_timeout = d.rest_s + d.rest_relax_s + 2.0
         if self.ctl.last_sensor is not None:
             with self.lock:
                 try:

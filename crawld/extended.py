@@ -3,7 +3,10 @@
 ShoulderPitch / HipPitch follow their cell's x (x = +1 limb forward; on NAO a lower pitch
 moves the hand / knee forward). ShoulderRoll and HipRoll are driven by their main joint's
 cell through a phase relation (config `*_roll_phase`). The elbow follows the Gaussian of eq 8
-in the cell's y, so the hand lifts in swing. Knees, ankles and head hold the crawl posture.
+in the cell's y, so the hand lifts in swing; the same Gaussian in the leg cell's y abducts
+HipRoll and folds KneePitch (`knee_lift_*`), so the knee pad leaves the floor in swing instead
+of being dragged forward (it sticks on a grippy floor: docs/gait.md, "Floors"). Ankles and
+head hold the crawl posture.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ HIP_PITCH = np.array([_I["LHipPitch"], _I["RHipPitch"]])
 ELBOW_ROLL = np.array([_I["LElbowRoll"], _I["RElbowRoll"]])
 SHOULDER_ROLL = np.array([_I["LShoulderRoll"], _I["RShoulderRoll"]])
 HIP_ROLL = np.array([_I["LHipRoll"], _I["RHipRoll"]])
+KNEE_PITCH = np.array([_I["LKneePitch"], _I["RKneePitch"]])
 SIDE = np.array([1.0, -1.0])  # left/right mirror of roll joints: + is outward on both sides
 
 
@@ -69,7 +73,19 @@ def joint_targets(
         x[ARM], y[ARM], cfg.shoulder_roll_phase, mu)
     a = np.array([cfg.hip_roll_amp if al is None else al, cfg.hip_roll_amp if ar is None else ar])
     q[HIP_ROLL] = posture[HIP_ROLL] + SIDE * a * roll_signal(x[LEG], y[LEG], cfg.hip_roll_phase, mu)
+    if cfg.knee_lift_roll or cfg.knee_lift_knee:
+        knee = knee_lift(y[LEG], omega_swing, mu, cfg.knee_lift_tau)
+        q[HIP_ROLL] += SIDE * cfg.knee_lift_roll * knee  # abduct: outward on both sides
+        q[KNEE_PITCH] += cfg.knee_lift_knee * knee  # shin folded up (HipPitch left alone:
+        # measured_x reads it back as the leg cell's x for eq 7)
     return robot.clip_to_limits(q)
+
+
+def knee_lift(y: np.ndarray, omega: float, mu: float, tau: float) -> np.ndarray:
+    """The leg's swing gate, 0 … 1: eq 8's Gaussian (γ = 1) in the leg cell's y, centred on
+    mid-swing. With the thigh near vertical under the hip the knee pad is the leg's lowest
+    point through the whole stroke, so only a swing-gated term takes it off the floor."""
+    return elbow_gaussian(y, omega, mu, 1.0, tau)
 
 
 def measured_x(q_meas: np.ndarray, posture: np.ndarray, cfg: ExtendedConfig,

@@ -16,7 +16,7 @@ ROBOT = "e2e"
 # The robot default is 100 ms; a test box shared with other CPU-heavy tests can starve the
 # realtime PyBullet bridge for longer than that. Loss of the bridge process itself is caught
 # at once through its liveliness token, whatever this is.
-TIMEOUT = ("--set", "daemon.bridge_timeout_ms=400")
+TIMEOUT = ("--set", "daemon.bridge_timeout_ms=400", "--set", "turn.control=closed")
 
 
 def ctl(d_ep, *args, timeout=2.0):
@@ -123,7 +123,11 @@ def test_bridge_killed_faults_quickly_and_a_restarted_bridge_crawls_again(stack)
     wait_mode(d, "crawling")
 
 
-def test_sigterm_rests_then_exits_zero_within_5_s(stack):
+def test_sigterm_lies_down_then_exits_zero_within_the_rest_time(stack):
+    from crawld.config import Config
+
+    d_cfg = Config().daemon
+    limit = d_cfg.rest_s + d_cfg.rest_relax_s + 3.0
     d = stack["d_ep"]
     assert ctl(d, "start").returncode == 0
     wait_mode(d, "crawling")
@@ -136,7 +140,8 @@ def test_sigterm_rests_then_exits_zero_within_5_s(stack):
         t0 = time.monotonic()
         stack["daemon"].p.send_signal(signal.SIGTERM)
         rc = stack["daemon"].p.wait(10)
-        assert rc == 0 and time.monotonic() - t0 <= 5.0
+        took = time.monotonic() - t0
+        assert rc == 0 and took <= limit, took
         assert "resting" in modes
     finally:
         sub.undeclare()

@@ -80,3 +80,4 @@ def test_torso_pitch_and_roll_stay_on_a_limit_cycle_over_120_s(seed, recorded):
     # the cycle is a real oscillation, not a torso at rest
     amp = max(lc["pitch_mean"]) - min(lc["pitch_mean"])
     assert math.isfinite(amp) and amp > 0.5  # degrees
+

@@ -76,10 +76,58 @@ def test_unknown_roll_phase_is_refused_by_name():
 
 def test_joints_outside_the_map_hold_the_posture():
     q = targets(*on_cycle(0.7))
-    mapped = {"ShoulderPitch", "HipPitch", "ElbowRoll", "ShoulderRoll", "HipRoll"}
+    mapped = {"ShoulderPitch", "HipPitch", "ElbowRoll", "ShoulderRoll", "HipRoll", "KneePitch"}
     for i, name in enumerate(robot.NAMES):
         if name[1:] not in mapped:
             assert q[i] == P[i], name
+
+
+NO_LIFT = EXT.model_copy(update={"knee_lift_roll": 0.0, "knee_lift_knee": 0.0})
+LIFT = EXT.model_copy(update={"knee_lift_roll": 0.5, "knee_lift_knee": 0.25})  # docs/gait.md "Floors"
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-1.5, 1.5), min_size=8, max_size=8), st.floats(0.5, 20.0))
+def test_knee_lift_zero_leaves_the_map_unchanged(v, tau):
+    """knee_lift_roll = knee_lift_knee = 0: KneePitch holds the posture and HipRoll is the
+    eq 9 roll alone, bit for bit, whatever τ (the map as it was before the lift)."""
+    x, y = np.array(v[:4]), np.array(v[4:])
+    cfg = NO_LIFT.model_copy(update={"knee_lift_tau": tau})
+    q = extended.joint_targets(x, y, P, cfg, OMEGA)
+    roll = P.copy()
+    roll[extended.HIP_ROLL] += extended.SIDE * cfg.hip_roll_amp * extended.roll_signal(
+        x[extended.LEG], y[extended.LEG], cfg.hip_roll_phase)
+    np.testing.assert_array_equal(q[extended.KNEE_PITCH], P[extended.KNEE_PITCH])
+    np.testing.assert_array_equal(q[extended.HIP_ROLL],
+                                  robot.clip_to_limits(roll)[extended.HIP_ROLL])
+
+
+def lift_of(theta: float, cfg=LIFT) -> tuple[np.ndarray, np.ndarray]:
+    """(HipRoll, KneePitch) change the knee lift adds at phase θ of every cell, L and R."""
+    x, y = on_cycle(theta)
+    with_lift = extended.joint_targets(x, y, P, cfg, OMEGA)
+    without = extended.joint_targets(x, y, P, NO_LIFT, OMEGA)
+    return (with_lift[extended.HIP_ROLL] - without[extended.HIP_ROLL],
+            with_lift[extended.KNEE_PITCH] - without[extended.KNEE_PITCH])
+
+
+def test_the_knee_lifts_in_swing_only_abducting_both_hips_and_folding_both_knees():
+    roll, knee = lift_of(-math.pi / 2)  # mid-swing: the Gaussian's peak, 1
+    np.testing.assert_allclose(roll, [LIFT.knee_lift_roll, -LIFT.knee_lift_roll])  # outward
+    np.testing.assert_allclose(knee, [LIFT.knee_lift_knee, LIFT.knee_lift_knee])  # folded
+    for theta in np.linspace(0.25 * math.pi, 0.75 * math.pi, 11):  # mid-stance ± 45°
+        r, k = lift_of(theta)
+        assert np.all(np.abs(r) < 0.05 * LIFT.knee_lift_roll), theta
+        assert np.all(np.abs(k) < 0.05 * LIFT.knee_lift_knee), theta
+
+
+def test_the_knee_lift_leaves_hip_pitch_and_so_the_measured_x_alone():
+    x, y = on_cycle(-math.pi / 2)
+    a = extended.joint_targets(x, y, P, LIFT, OMEGA)
+    b = extended.joint_targets(x, y, P, NO_LIFT, OMEGA)
+    assert not np.array_equal(a, b)  # the lift moves the hips and knees...
+    np.testing.assert_array_equal(a[extended.HIP_PITCH], b[extended.HIP_PITCH])  # ...not the pitch
+    np.testing.assert_allclose(extended.measured_x(a, P, LIFT), x, atol=1e-12)
 
 
 @settings(max_examples=200, deadline=None)

@@ -14,14 +14,15 @@ from crawld.steering import max_rate_dps
 from tests.test_gait_crawl import sims
 
 TRACK = {(1.3, -1.0), (0.6, 0.5)}  # speed 1.3: open-loop turn +1 went −91° in 30 s
+CLOSED = ("--set", "turn.control=closed")
 
 
 @pytest.fixture(scope="module")
 def steered():
-    runs = {("track", s, t): ("--seconds", "40", "--seed", "1", "--speed", str(s), "--turn", str(t))
-            for s, t in TRACK}
-    runs["bias"] = ("--seconds", "60", "--seed", "2", "--set", "sim.gyro_bias_dps=0.5")
-    runs["vel"] = ("--seconds", "60", "--seed", "1", "--vx", "0.10", "--wz", "0.03")
+    runs = {("track", s, t): ("--seconds", "40", "--seed", "1", "--speed", str(s), "--turn", str(t),
+                              *CLOSED) for s, t in TRACK}
+    runs["bias"] = ("--seconds", "60", "--seed", "2", "--set", "sim.gyro_bias_dps=0.5", *CLOSED)
+    runs["vel"] = ("--seconds", "60", "--seed", "1", "--vx", "0.10", "--wz", "0.03", *CLOSED)
     return sims(runs)
 
 

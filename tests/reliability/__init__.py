@@ -97,9 +97,9 @@ class Stack:
                                          "--listen", self.b_ep, "--connect", self.d_ep))
         return self.bridge
 
-    def start_daemon(self):
+    def start_daemon(self, *extra: str):
         self.daemon = drained(self.procs("run", "--bridge", "sim", "--robot", self.robot,
-                                         "--listen", self.d_ep, "--connect", self.b_ep))
+                                         "--listen", self.d_ep, "--connect", self.b_ep, *extra))
         return self.daemon
 
     def wait_connected(self, timeout: float = 60.0) -> dict:

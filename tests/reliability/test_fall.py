@@ -105,10 +105,11 @@ def test_start_is_refused_while_fallen_and_accepted_after_sim_reset_then_it_craw
     assert abs(roll_deg(obs.sensors[-1][1])) < CFG.safety.max_roll_deg / 2
 
 
-def _sample(t: float, stiffness: float, roll: float = 0.0) -> Sensor:
+def _sample(t: float, stiffness: float, on_side: bool = False) -> Sensor:
     n = 26
+    angles = [np.pi / 2, 0.0, 0.0] if on_side else [0.0, 0.9, 0.0]  # lateral tilt 90° / 0°
     return Sensor(seq=0, stamp_ns=0, sim_time=t, ack=0, q=posture.crawl(), dq=np.zeros(n),
-                  stiffness=np.full(n, stiffness), imu_angle=np.array([roll, 0.9, 0.0]),
+                  stiffness=np.full(n, stiffness), imu_angle=np.array(angles),
                   gyro=np.zeros(3), acc=np.zeros(3))
 
 
@@ -116,11 +117,11 @@ def test_robot_time_going_backwards_makes_a_relaxed_fallen_daemon_hold_the_new_r
     c, dt = Controller(CFG), 1.0 / CFG.loop.rate_hz
     c.update(_sample(1.0, 1.0), dt)
     c.command("mode", "start")
-    c.update(_sample(1.01, 1.0, roll=1.2), dt)
+    c.update(_sample(1.01, 1.0, on_side=True), dt)
     assert (c.mode, c.fault) == ("fault", "fallen")
     t = 1.02
     while t < 1.02 + FALL_HOLD_S + FALL_RELAX_S + 0.1:
-        _, stiff = c.update(_sample(t, 0.0, roll=1.2), dt)
+        _, stiff = c.update(_sample(t, 0.0, on_side=True), dt)
         t += dt
     assert np.all(stiff == 0)
     q, stiff = c.update(_sample(0.0, 1.0), dt)  # sim reset: new world, time from 0, stiff
