@@ -29,7 +29,8 @@ def test_evaluate_gives_the_same_summary_as_crawld_sim_for_the_same_seed():
 def test_sweep_writes_one_csv_row_per_grid_point_and_both_plots(tmp_path):
     out = tmp_path / "sw"
     r = run_cli("sweep", "--speeds", "0.5,1.0", "--turns", "0,1", "--seconds", "4",
-                "--seeds", "1,2", "--jobs", "2", "--out", str(out), timeout=300)
+                "--seeds", "1,2", "--jobs", "2", "--out", str(out), "--set", "turn.control=closed",
+                timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     rows = list(csv.DictReader(open(out / "sweep.csv")))
     assert [(float(x["speed"]), float(x["turn"]), int(x["seed"])) for x in rows] == [
