@@ -78,10 +78,8 @@ class TurnConfig(_Section):
     yaw-rate set-point turn × max_rate_dps, tracked from the gyroscope; "open" is the paper's
     eq 9 mapping of turn to Al, Ar (and/or stride asymmetry, by `method`)."""
 
-    # open by default for now: the closed loop tracks (docs/gait.md) but its cycle-to-cycle
-    # effort changes blur the Fig 9 limit cycle (pitch variation 0.145 vs 0.082, seed 2)
     control: Literal["closed", "open"] = Field(
-        "open", description="closed: yaw-rate loop on the gyro; open: the paper's eq 9 map")
+        "closed", description="closed: yaw-rate loop on the gyro; open: the paper's eq 9 map")
     # open loop: hiproll (the paper's) turns ±50° in 30 s at speed 1; stride/both spin near in place
     method: Literal["hiproll", "stride", "both"] = "hiproll"
     diff_max: float = Field(0.1, ge=0.02, le=0.2, description="eq 9: |Al − Ar| at |turn| = 1")
@@ -121,6 +119,8 @@ class ImuConfig(_Section):
     """Heading and yaw-rate estimation (crawld.heading) from the gyroscope and IMU angles."""
 
     bias_tau_s: float = Field(5.0, gt=0, le=3600, description="gyro bias averaging while still, s")
+    calibrate_s: float = Field(2.0, ge=0, le=60, description="the crawl posture is held still "
+                               "until the bias has been averaged this long, s (0 = no wait)")
     still_dq: float = Field(0.05, gt=0, le=10, description="still: every |joint velocity| below, rad/s")
     still_gyro_dps: float = Field(3.0, gt=0, le=100, description="still: |gyro − bias| below, °/s")
     window_cycles: int = Field(1, ge=1, le=10, description="gait cycles the means span, at least")

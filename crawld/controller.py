@@ -28,8 +28,9 @@ log = logging.getLogger("crawld.controller")
 MODES = ("idle", "posture", "crawling", "paused", "resting", "fault")
 FALL_HOLD_S = 0.5  # after a fall: hold the joints this long, then relax
 FALL_RELAX_S = 1.0
-UPRIGHT_MARGIN = 0.5
-LIMP = 0.05  # stiffness at or below which a joint is treated as limp  # upright again only within half the fall limits (hysteresis)
+UPRIGHT_MARGIN = 0.5  # upright again only within half the fall limits (hysteresis)
+LIMP = 0.05  # stiffness at or below which a joint is treated as limp
+HELD_RAD = 1e-4  # a target moving less than this per tick is held (the gyro may learn its bias)
 
 
 def _smooth(u: float) -> float:
@@ -77,6 +78,7 @@ class Controller:
         self.estimator = HeadingEstimator(cfg.imu, 1.0 / cfg.loop.rate_hz)
         self.steering = Steering(cfg.turn)
         self._t, self._y0, self._onset, self._period = 0.0, 0.0, None, None
+        self._moving = False  # did the last tick move the joint targets?
 
     # --- state ---------------------------------------------------------------------------
     def _enter(self, mode: str, why: str) -> None:
@@ -145,10 +147,10 @@ class Controller:
             self.speed_cmd = value
         elif field == "turn":
             self.turn_cmd = value
-            self.steering.retarget()
+            self._steer_command()
         elif field == "vel":
             self.speed_cmd, self.turn_cmd, vx, wz = value
-            self.steering.retarget()
+            self._steer_command()
             return {"speed": self.speed_cmd, "turn": self.turn_cmd, "vx": vx, "wz": wz,
                     "gait": self.gait, "mode": self.mode}
         elif field == "gait":
@@ -161,6 +163,11 @@ class Controller:
             self._mode_command(value)
         return {"speed": self.speed_cmd, "turn": self.turn_cmd, "gait": self.gait,
                 "mode": self.mode}
+
+    def _steer_command(self) -> None:
+        """turn 0 holds the heading the robot has as the command comes; else track the rate."""
+        h = math.degrees(self.estimator.heading_mean)
+        self.steering.command(h if self.turn_cmd == 0 else None)
 
     def _mode_command(self, verb: str) -> None:
         if verb == "rest":
@@ -179,6 +186,8 @@ class Controller:
         elif self.last_sensor is None:
             raise CommandError(f"mode: cannot {verb}, no sensor sample from the bridge yet")
         target = "crawling" if verb == "start" else "paused"
+        if verb == "start" and self.mode != "crawling":
+            self._steer_command()  # a start at turn 0 holds the heading from before it
         if self.mode in ("crawling", "paused"):
             self._enter(target, f"{verb} command")
         elif self.mode == "posture":
@@ -211,7 +220,10 @@ class Controller:
             self._from_q, self._from_s = self.q_cmd.copy(), self.stiff_cmd.copy()
         self._t_mode += dt
         est = self.estimator
-        est.update(s.gyro, s.imu_angle, self.mode != "crawling" and est.still(s.dq, s.gyro),
+        # the bias is learned only while we hold the joints where they are (idle, a posture
+        # reached, paused): while a posture is being played the torso turns for real
+        held = self.mode != "crawling" and not self._moving
+        est.update(s.gyro, s.imu_angle, held and est.still(s.dq, s.gyro),
                    self._window(dt))
         if self._blend < 1.0:
             self._blend = min(1.0, self._blend + dt / cfg.commands.gait_blend_s)
@@ -232,6 +244,7 @@ class Controller:
 
         q, stiff = self._targets(s, dt)
         q = safety.limit(q, self.q_cmd, safety.slew_step(dt, cfg.safety.slew_scale))
+        self._moving = bool(np.max(np.abs(q - self.q_cmd)) > HELD_RAD)
         self.q_cmd, self.stiff_cmd = q, np.clip(stiff, 0.0, 1.0)
         return self.q_cmd, self.stiff_cmd
 
@@ -252,7 +265,7 @@ class Controller:
             _, frames = self._plan()  # None: straight to the crawl posture; else getting up
             total = cfg.daemon.posture_s if frames is None else sum(f[1] for f in frames)
             st = self._from_s + (ones - self._from_s) * _smooth(2 * t / cfg.daemon.posture_s)
-            if t >= total:
+            if t >= total and self._calibrated(t - total):
                 self._enter(self._after_posture, "posture reached")
             if frames is None:
                 u = _smooth(t / cfg.daemon.posture_s)
@@ -273,6 +286,18 @@ class Controller:
             return self._from_q, self._from_s
         # crawling / paused: the CPG drives the joints, blended in by `engage`
         return self._cpg_targets(s, dt), ones
+
+    def _calibrated(self, held_s: float) -> bool:
+        """In the posture, still: has the gyro bias been averaged imu.calibrate_s yet? (A robot
+        that never keeps still goes on after 3 × calibrate_s with the bias it has, and says so.)"""
+        need = self.cfg.imu.calibrate_s
+        if self.estimator.still_s >= need:
+            return True
+        if held_s >= 3 * need:
+            log.warning("gyro bias from %.1f s still, not %.1f s: the heading will drift",
+                        self.estimator.still_s, need)
+            return True
+        return False
 
     def _cpg_targets(self, s: Sensor, dt: float) -> np.ndarray:
         cfg = self.cfg

@@ -3,7 +3,8 @@
 turn ∈ [−1, 1] → yaw-rate set-point r = turn × max_rate_dps(speed). The set-point is integrated
 into a reference heading, and a PI law on the heading error (plus a feed-forward of r) gives
 the turn effort u that crawld.turning.allocate turns into Al/Ar and stride asymmetry. At turn 0
-the reference stands still: the loop holds the heading it had when the command was given.
+the reference stands still: the loop holds the heading the robot had when the command (or
+`start`) was given, so the yaw of the crawl's start-up is steered out too.
 Headings are the estimator's means over one gait cycle, so the crawl's own yaw oscillation is
 not corrected; the reference is compared lagged by half that window, as the mean is.
 """
@@ -36,9 +37,15 @@ class Steering:
         self.saturated = False
         self.error = 0.0  # °
         self._retarget = True
+        self.hold: float | None = None  # ° held at turn 0 (the heading at the command)
+
+    def command(self, hold_deg: float | None) -> None:
+        """A new turn command: hold_deg (the heading then) for turn 0, None to track a rate."""
+        self.hold = hold_deg
+        self._retarget = True
 
     def retarget(self) -> None:
-        """A new command (or a new start): hold from the heading the robot has now."""
+        """Steering (re)starts: a tracked rate is integrated from the robot's heading then."""
         self._retarget = True
 
     def update(self, rate_cmd_dps: float, heading_mean_deg: float, window_s: float,
@@ -46,12 +53,14 @@ class Steering:
         cfg = self.cfg
         lag = rate_cmd_dps * window_s / 2  # the cycle mean trails the heading by half a window
         if self._retarget:
-            self.ref, self.integral, self._retarget = heading_mean_deg + lag, 0.0, False
+            self.ref = heading_mean_deg + lag if self.hold is None else self.hold
+            self.integral, self._retarget = 0.0, False
         self.rate_cmd = rate_cmd_dps
-        self.ref += rate_cmd_dps * dt
-        # the reference never runs more than lead_deg ahead of the robot (no wind-up)
-        self.ref = min(max(self.ref, heading_mean_deg + lag - cfg.lead_deg),
-                       heading_mean_deg + lag + cfg.lead_deg)
+        if self.hold is None:
+            self.ref += rate_cmd_dps * dt
+            # the reference never runs more than lead_deg ahead of the robot (no wind-up)
+            self.ref = min(max(self.ref, heading_mean_deg + lag - cfg.lead_deg),
+                           heading_mean_deg + lag + cfg.lead_deg)
         e = self.ref - lag - heading_mean_deg
         u = cfg.kff * rate_cmd_dps + cfg.kp * e + cfg.ki * self.integral
         sat = abs(u) >= self.u_max

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 from crawld.config import ExtendedConfig, TurnConfig
 
+HIP_ROLL_MAX = 0.25  # the paper's range of Al, Ar (§III-C2)
+
 
 def hip_roll_amplitudes(turn: float, ext: ExtendedConfig, cfg: TurnConfig) -> tuple[float, float]:
     """(al, ar): the outer side keeps ext.hip_roll_amp, the side we turn toward gets
@@ -42,12 +44,16 @@ def effort_max(cfg: TurnConfig) -> float:
 
 
 def allocate(u: float, ext: ExtendedConfig, cfg: TurnConfig, speed: float = 1.0):
-    """Closed-loop effort u → (al, ar, stride): hip roll first (eq 9), then stride asymmetry
-    (not below turn.stride_min_speed, where it does not steer)."""
+    """Closed-loop effort u → (al, ar, stride): hip roll first (eq 9, |Al − Ar| = diff_max·|u|
+    split evenly about hip_roll_amp), then stride asymmetry (not below turn.stride_min_speed,
+    where it does not steer)."""
     hr = max(-1.0, min(1.0, u))
-    diff = min(cfg.diff_max, ext.hip_roll_amp) * abs(hr)
+    # split about the straight amplitude, Al + Ar constant: taking it all from the inner side
+    # (as the open-loop map does) lowers the mean sway, and the limit cycle blurs (Fig 9 pitch
+    # variation 0.116 vs 0.083 at effort −0.3, seed 2, docs/gait.md)
     base = ext.hip_roll_amp
-    al, ar = (base - diff if hr > 0 else base), (base - diff if hr < 0 else base)
+    half = min(cfg.diff_max / 2, base, HIP_ROLL_MAX - base) * hr  # both inside [0, 0.25]
+    al, ar = base - half, base + half
     extra = max(0.0, abs(u) - 1.0) * cfg.stride_gain
     top = cfg.stride_max if speed >= cfg.stride_min_speed else 0.0
     return al, ar, _shorten(u, min(extra, top))

@@ -14,12 +14,13 @@ from crawld.protocol import Sensor
 DT = 0.01
 
 
-def sample(q=None, roll=0.0, pitch=0.5, stiffness=1.0, contacts=0b1111) -> Sensor:
+def sample(q=None, roll=0.0, pitch=0.5, stiffness=1.0, contacts=0b1111, gyro=(0.0, 0.0, 0.0)
+           ) -> Sensor:
     q = posture.crawl() if q is None else q
     n = robot.N_JOINTS
     return Sensor(seq=1, stamp_ns=0, sim_time=0.0, ack=0, q=np.array(q, float), dq=np.zeros(n),
                   stiffness=np.full(n, stiffness), imu_angle=np.array([roll, pitch, 0.0]),
-                  gyro=np.zeros(3), acc=np.array([0, 0, 9.81]), contacts=contacts)
+                  gyro=np.array(gyro, float), acc=np.array([0, 0, 9.81]), contacts=contacts)
 
 
 def run(c: Controller, seconds: float, s: Sensor | None = None, follow: bool = True):
@@ -62,8 +63,26 @@ def test_start_interpolates_to_the_crawl_posture_then_crawls():
     qs, _ = run(c, 1.0)
     hp = qs[:, robot.INDEX["LHipPitch"]]
     assert hp[0] > hp[-1] > posture.crawl()[robot.INDEX["LHipPitch"]]  # on its way, not jumped
-    run(c, c.cfg.daemon.posture_s)
+    run(c, c.cfg.daemon.posture_s + c.cfg.imu.calibrate_s)
     assert c.mode == "crawling"
+
+
+def test_the_reached_posture_is_held_until_the_gyro_bias_is_learned_then_the_crawl_starts():
+    c = Controller(Config())
+    bias = np.array([0.004, -0.003, 0.006])  # rad/s
+    q_off = posture.crawl().copy()
+    q_off[robot.INDEX["RShoulderPitch"]] -= 0.3
+    c.update(sample(q_off, gyro=bias), DT)
+    c.command("mode", "start")
+    # while the posture plays the torso turns for real: nothing of that is taken for bias
+    run_gyro = lambda sec: [c.update(sample(c.q_cmd, gyro=bias), DT) for _ in range(round(sec / DT))]
+    run_gyro(c.cfg.daemon.posture_s + 0.1)
+    assert c.mode == "posture" and c.estimator.still_s < 0.5  # the last, slowest steps only
+    run_gyro(c.cfg.imu.calibrate_s - 0.6)
+    assert c.mode == "posture"  # held still, learning
+    run_gyro(0.6)
+    assert c.mode == "crawling"
+    np.testing.assert_allclose(c.estimator.bias, bias, atol=1e-6)
 
 
 def test_crawling_oscillates_the_main_joints_around_the_posture():

@@ -89,6 +89,19 @@ def test_heading_is_held_against_a_drift_at_turn_zero():
     assert not st.saturated
 
 
+def test_turn_zero_holds_the_heading_of_the_command_not_of_when_steering_starts():
+    st = steering.Steering(TurnConfig())
+    st.command(hold_deg=0.0)  # `start` (or turn 0) given while heading 0
+    h = 12.0  # the crawl's start-up yawed it 12° left before steering could act
+    for _ in range(int(60 / DT)):
+        u = st.update(0.0, h, 0.8, DT)
+        h += 1.7 * max(-1.0, min(1.0, u)) * DT
+    assert abs(h) < 0.5  # back on the commanded heading, not held at +12°
+    st.command(hold_deg=None)  # a turn command: the rate is tracked from where it is
+    st.update(1.0, h, 0.8, DT)
+    assert st.ref == pytest.approx(h + 1.0 * 0.8 / 2 + 1.0 * DT)
+
+
 def test_yaw_rate_set_point_is_tracked_with_stride_beyond_hip_roll():
     # hip roll alone gives 1.2 °/s; 2 °/s needs the stride asymmetry too
     st, h = _plant(TurnConfig(), gain_dps=1.2, drift_dps=0.0, rate_cmd=2.0, seconds=60,
@@ -104,13 +117,18 @@ def test_an_unreachable_rate_is_reported_saturated_and_does_not_wind_up():
     assert st.ref - h >= -cfg.lead_deg - 2.0  # the reference stayed near the robot
 
 
-def test_allocate_moves_hip_roll_first_then_the_inner_stride():
+def test_allocate_splits_hip_roll_about_the_straight_amplitude_then_shortens_the_inner_stride():
     ext, cfg = ExtendedConfig(), TurnConfig()
-    al, ar, stride = turning.allocate(0.5, ext, cfg)
-    assert al < ar == ext.hip_roll_amp and stride == (1.0, 1.0)
+    al, ar, stride = turning.allocate(0.5, ext, cfg)  # left: the left sways less
+    assert al < ext.hip_roll_amp < ar and stride == (1.0, 1.0)
+    assert al + ar == pytest.approx(2 * ext.hip_roll_amp)  # the mean sway, so the Fig 9 cycle, kept
+    assert ar - al == pytest.approx(0.5 * cfg.diff_max)
     al, ar, stride = turning.allocate(-turning.effort_max(cfg), ext, cfg)
-    assert ar == pytest.approx(ext.hip_roll_amp - cfg.diff_max) and al == ext.hip_roll_amp
+    assert al - ar == pytest.approx(cfg.diff_max)
     assert stride == pytest.approx((1.0, 1.0 - cfg.stride_max))
+    # near the paper's bound the split shrinks: both amplitudes stay inside [0, 0.25]
+    al, ar, _ = turning.allocate(1.0, ExtendedConfig(hip_roll_amp=0.24), TurnConfig(diff_max=0.2))
+    assert 0.0 <= al <= ar <= 0.25
 
 
 def test_max_rate_follows_the_documented_curve_or_a_constant():

@@ -190,7 +190,7 @@ def test_start_from_prone_is_allowed_and_gets_up_through_the_getup_keyframes():
     r.seconds(sum(d for _, d in frames) - 0.05)
     assert r.c.mode == "posture" and r.c.fault == ""  # prone pitch and torso contact: expected
     r.pitch, r.contacts = 57.0, HANDS_KNEES
-    r.seconds(0.2)
+    r.seconds(0.2 + CFG.imu.calibrate_s)  # up, then still while the gyro bias is learned
     assert r.c.mode == "crawling"
     up = r.modes.index("crawling", n0)  # the tick the get-up ended: on the crawl posture
     np.testing.assert_allclose(r.qs[up], posture.crawl(), atol=1e-6)
