@@ -26,9 +26,13 @@ def up_vector(imu_angle) -> np.ndarray:
     """Gravity's "up" in the torso frame from the IMU angles AngleX (roll φ) and AngleY (pitch θ),
     read as ZYX Euler angles (yaw, then pitch, then roll) as NAO and the sim report them:
     u = (−sin θ, sin φ·cos θ, cos φ·cos θ). Yaw does not enter."""
-    roll, pitch = float(imu_angle[0]), float(imu_angle[1])
+    return np.array(_up(float(imu_angle[0]), float(imu_angle[1])))
+
+
+def _up(roll: float, pitch: float) -> tuple[float, float, float]:
+    # as floats: tilts() runs every tick, and three floats cost less than an array
     c = math.cos(pitch)
-    return np.array([-math.sin(pitch), math.sin(roll) * c, math.cos(roll) * c])
+    return -math.sin(pitch), math.sin(roll) * c, math.cos(roll) * c
 
 
 def tilts(imu_angle) -> tuple[float, float]:
@@ -44,9 +48,9 @@ def tilts(imu_angle) -> tuple[float, float]:
     sideways (about the world's forward axis) changes only the lateral tilt. Unrolled it
     is the IMU pitch θ; past 90° it carries on where θ folds back (head-down 18° beyond prone
     reads θ = 72°, φ = 180°: forward = 108°)."""
-    u = up_vector(imu_angle)
-    lateral = math.degrees(math.asin(max(-1.0, min(1.0, float(u[1])))))
-    forward = math.degrees(math.atan2(-float(u[0]), float(u[2])))
+    ux, uy, uz = _up(float(imu_angle[0]), float(imu_angle[1]))
+    lateral = math.degrees(math.asin(max(-1.0, min(1.0, uy))))
+    forward = math.degrees(math.atan2(-ux, uz))
     return lateral, forward
 
 
