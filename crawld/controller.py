@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from crawld import extended, gaits, posture, robot, safety, turning
+from crawld import gaits, posture, robot, safety, tick, turning
 from crawld.heading import HeadingEstimator, cycle_period
 from crawld.steering import Steering, max_rate_dps
 from crawld.commands import CommandError
@@ -30,6 +30,9 @@ FALL_HOLD_S = 0.5  # after a fall: hold the joints this long, then relax
 FALL_RELAX_S = 1.0
 UPRIGHT_MARGIN = 0.5
 LIMP = 0.05  # stiffness at or below which a joint is treated as limp  # upright again only within half the fall limits (hysteresis)
+# The crawl's stiffness, every tick: one read-only array (inside [0, 1] by construction).
+FULL = np.ones(robot.N_JOINTS)
+FULL.flags.writeable = False
 
 
 def _smooth(u: float) -> float:
@@ -77,6 +80,13 @@ class Controller:
         self.estimator = HeadingEstimator(cfg.imu, 1.0 / cfg.loop.rate_hz)
         self.steering = Steering(cfg.turn)
         self._t, self._y0, self._onset, self._period = 0.0, 0.0, None, None
+        # The crawling tick's compiled map and limits (crawld.tick) and what it writes into.
+        # Its parameters are read from cfg.extended here: the config is fixed for our life.
+        self._map = tick.map_params(cfg.extended)
+        self._joints = tick.joint_index()
+        self._out = tick.Buffers()
+        self._x_meas = np.zeros(4)
+        self._slew_for, self._slew = None, None
 
     # --- state ---------------------------------------------------------------------------
     def _enter(self, mode: str, why: str) -> None:
@@ -230,20 +240,36 @@ class Controller:
                 self.set_fault("fallen")
                 log.warning("fall: %s", why)
 
-        q, stiff = self._targets(s, dt)
-        q = safety.limit(q, self.q_cmd, safety.slew_step(dt, cfg.safety.slew_scale))
-        self.q_cmd, self.stiff_cmd = q, np.clip(stiff, 0.0, 1.0)
+        self._ramps(dt)
+        out, max_step = self._out.other_than(self.q_cmd), self._max_step(dt)
+        if self.mode in ("crawling", "paused"):
+            # the CPG drives the joints: map, blend, range and slew in one kernel
+            self._cpg_command(s, dt, max_step, out)
+            self.q_cmd, self.stiff_cmd = out, FULL
+        else:
+            q, stiff = self._targets(s, dt)
+            tick.limit(q, self.q_cmd, max_step, robot.LOWER, robot.UPPER, out)
+            self.q_cmd, self.stiff_cmd = out, np.clip(stiff, 0.0, 1.0)
         return self.q_cmd, self.stiff_cmd
 
-    def _targets(self, s: Sensor, dt: float) -> tuple[np.ndarray, np.ndarray]:
-        cfg, t, m = self.cfg, self._t_mode, self.mode
-        ones = np.ones(robot.N_JOINTS)
-        crawling = m == "crawling"
+    def _max_step(self, dt: float) -> np.ndarray:
+        """safety.slew_step, computed again only when dt or the scale changes."""
+        key = (dt, self.cfg.safety.slew_scale)
+        if key != self._slew_for:
+            self._slew_for, self._slew = key, safety.slew_step(*key)
+        return self._slew
+
+    def _ramps(self, dt: float) -> None:
+        cfg, crawling = self.cfg, self.mode == "crawling"
         self.speed = _ramp(self.speed, self.speed_cmd if crawling else 0.0,
                            cfg.commands.speed_rate, dt)
         self.turn = _ramp(self.turn, self.turn_cmd, cfg.commands.turn_rate, dt)
         self.engage = _ramp(self.engage, 1.0 if crawling else 0.0, 1.0, dt)
 
+    def _targets(self, s: Sensor, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Joint targets and stiffness of the modes without the CPG (before the limits)."""
+        cfg, t, m = self.cfg, self._t_mode, self.mode
+        ones = np.ones(robot.N_JOINTS)
         if m == "idle":
             if np.all(s.stiffness <= LIMP):  # a limp robot may be moved by hand: follow it
                 self._from_q, self._from_s = s.q.copy(), s.stiffness.copy()
@@ -266,25 +292,29 @@ class Controller:
                 self.rested = True
                 log.info("rest complete: stiffness off")
             return (s.q.copy() if self.rested else _along(self._from_q, frames, t)), st
-        if m == "fault":
-            if self.fault == "fallen":
-                relax = 1.0 - _smooth((t - FALL_HOLD_S) / FALL_RELAX_S)
-                return self._from_q, self._from_s * relax
-            return self._from_q, self._from_s
-        # crawling / paused: the CPG drives the joints, blended in by `engage`
-        return self._cpg_targets(s, dt), ones
+        # fault
+        if self.fault == "fallen":
+            relax = 1.0 - _smooth((t - FALL_HOLD_S) / FALL_RELAX_S)
+            return self._from_q, self._from_s * relax
+        return self._from_q, self._from_s
 
-    def _cpg_targets(self, s: Sensor, dt: float) -> np.ndarray:
+    def _cpg_command(self, s: Sensor, dt: float, max_step: np.ndarray, out: np.ndarray) -> None:
+        """Crawling / paused: the CPG drives the joints, blended in by `engage`, limited into out.
+        crawld.tick's kernels compute what extended.measured_x, extended.joint_targets and
+        safety.limit define (tests/test_tick_kernel.py holds them to it)."""
         cfg = self.cfg
-        al, ar, stride = self._steer(dt)
-        x_meas = (extended.measured_x(s.q, self.posture, cfg.extended, stride)
-                  if cfg.feedback.measured else None)
+        al, ar, (k_left, k_right) = self._steer(dt)
         if self.speed > 0:
+            x_meas = None
+            if cfg.feedback.measured:
+                x_meas = self._x_meas
+                tick.measured_x(s.q, self.posture, self._map, self._joints, k_left, k_right,
+                                x_meas)
             self.cpg.advance(dt, self.speed, x_meas)
-        q = extended.joint_targets(self.cpg.x, self.cpg.y, self.posture, cfg.extended,
-                                   cfg.cpg.omega_swing * max(self.speed, 1e-3), cfg.cpg.mu,
-                                   al, ar, stride)
-        return self.posture + self.engage * (q - self.posture)
+        tick.crawl_command(self.cpg.x, self.cpg.y, self.posture, self._map, self._joints,
+                           cfg.cpg.omega_swing * max(self.speed, 1e-3), cfg.cpg.mu, al, ar,
+                           k_left, k_right, self.engage, self.q_cmd, max_step, robot.LOWER,
+                           robot.UPPER, out)
 
     def _cycle(self, dt: float) -> float:
         """The gait cycle, s, as the CPG runs it (LArm's stance onsets: feedback stretches the
