@@ -25,6 +25,7 @@ TARGETS = {
     "bench.latency": "crawld.benches.latency:main",
     "bench.sim": "crawld.benches.sim:main",
     "bench.soak": "crawld.benches.soak:main",
+    "bench.tick": "crawld.benches.tick:main",
 }
 
 
@@ -123,7 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="benchmarks (figures for docs/benchmarks.md)")
     bsub = p.add_subparsers(dest="bench_kind", required=True)
-    for kind in ("cpg", "loop", "latency", "sim", "soak"):
+    for kind in ("cpg", "loop", "latency", "sim", "soak", "tick"):
         b = bsub.add_parser(kind)
         _common(b)
         b.add_argument("--seconds", type=float)

@@ -1,0 +1,33 @@
+"""`crawld bench tick` keeps its CLI contract, and its baseline is the same tick: the kernels and
+the readable functions drive the controller to the same commands."""
+
+import json
+
+from crawld.benches import tick as bench
+from crawld.config import Config
+
+from .conftest import run_cli
+
+
+def test_bench_tick_json_last_line_has_the_tick_and_its_baseline():
+    r = run_cli("bench", "tick", "--seconds", "1", "--json")
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.strip().splitlines()
+    assert lines[0].startswith("crawling tick") and len(lines) > 2
+    out = json.loads(lines[-1])
+    assert set(out["tick_us"]) == set(out["baseline_tick_us"]) == {"p50", "p99", "max"}
+    assert (out["ticks"], out["baseline_ticks"]) == (100, 100)
+    assert out["target_us"] == {"p50": 20.0, "p99": 60.0}
+
+
+def test_bench_tick_refuses_a_bad_duration_naming_the_flag():
+    r = run_cli("bench", "tick", "--seconds", "0")
+    assert r.returncode == 1 and "--seconds" in r.stderr
+
+
+def test_kernel_tick_and_readable_tick_command_the_same_joints_for_ten_seconds():
+    """The CPG bit for bit (it sees the same measured x), the joints within an ulp of eq 8's exp."""
+    d = bench.agreement(Config(), ticks=1000)
+    assert d["cpg_xy"] == 0.0
+    assert d["q_rad"] <= 1e-14
+    assert d["heading_mean_rad"] <= 1e-12
