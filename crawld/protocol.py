@@ -108,12 +108,20 @@ def encode_sensor(s: Sensor) -> bytes:
     return head + body
 
 
+# encode_command packs the header with the body's ack and the trailing speed limit itself and
+# copies the joint floats as one block: the same bytes as _COMMAND.pack(ack, *floats, limit)
+# (`<` packs without padding), without making 52 float objects every control tick.
+_COMMAND_HEAD = struct.Struct(HEADER.format + "Q")
+_F32 = struct.Struct("<f")
+
+
 def encode_command(c: Command) -> bytes:
     flags = FLAG_SPEED_LIMIT if c.speed_limit is not None else 0
-    head = HEADER.pack(MAGIC, VERSION, KIND_COMMAND, flags, N_JOINTS, c.seq, c.stamp_ns)
-    arrays = np.concatenate([c.q, c.stiffness]).astype("<f4")
-    body = _COMMAND.pack(c.ack, *arrays, c.speed_limit if c.speed_limit is not None else 1.0)
-    return head + body
+    head = _COMMAND_HEAD.pack(MAGIC, VERSION, KIND_COMMAND, flags, N_JOINTS, c.seq, c.stamp_ns,
+                              c.ack)
+    arrays = np.concatenate((c.q, c.stiffness)).astype("<f4")
+    return b"".join((head, arrays.tobytes(),
+                     _F32.pack(c.speed_limit if c.speed_limit is not None else 1.0)))
 
 
 def _header(buf: bytes, kind: int, size: int):

@@ -42,6 +42,23 @@ def test_sensor_round_trip_keeps_every_field_to_float32_precision():
     assert len(protocol.encode_sensor(s)) == protocol.SENSOR_SIZE
 
 
+@settings(max_examples=300, deadline=None)
+@given(st.integers(0, 2**64 - 1), st.integers(-2**63, 2**63 - 1), st.integers(0, 2**64 - 1),
+       st.lists(st.floats(width=64), min_size=2 * N_JOINTS, max_size=2 * N_JOINTS),
+       st.one_of(st.none(), st.floats(0.0, 1.0)))
+def test_command_bytes_are_the_documented_layout_field_by_field(seq, stamp, ack, values, limit):
+    """encode_command copies the joints as one float32 block: the bytes of packing each field."""
+    c = command(seq=seq, stamp_ns=stamp, ack=ack, q=np.array(values[:N_JOINTS]),
+                stiffness=np.array(values[N_JOINTS:]), speed_limit=limit)
+    flags = protocol.FLAG_SPEED_LIMIT if limit is not None else 0
+    with np.errstate(over="ignore"):  # beyond float32: inf on the wire, as before
+        f32 = [float(v) for v in np.array(values).astype("<f4")]
+        got = protocol.encode_command(c)
+    layout = protocol.HEADER.pack(b"CRW", 1, protocol.KIND_COMMAND, flags, N_JOINTS, seq, stamp) + (
+        struct.pack("<Q" + "f" * 2 * N_JOINTS + "f", ack, *f32, 1.0 if limit is None else limit))
+    assert got == layout
+
+
 def test_command_round_trip_with_and_without_speed_limit():
     back = protocol.decode_command(protocol.encode_command(command()))
     assert back.speed_limit is None and back.seq == 3 and back.ack == 2
