@@ -87,6 +87,7 @@ class Controller:
         self._out = tick.Buffers()
         self._x_meas = np.zeros(4)
         self._slew_for, self._slew = None, None
+        tick.warm_up(self.posture, self._map, self._joints)
 
     # --- state ---------------------------------------------------------------------------
     def _enter(self, mode: str, why: str) -> None:

@@ -194,6 +194,9 @@ class HeadingEstimator:
                                                     np.zeros(STACK))
         self._i, self._filled = 0, 0
         self._angle = None  # (roll, pitch) of the previous sample
+        # compile, or load from numba's cache, now rather than on the first control tick
+        _sample(0.0, 0.0, 0.0, np.zeros(3), np.zeros(3), dt, np.zeros(n), 1, 1, self._scratch,
+                self._stack, self._values)
 
     def still(self, dq: np.ndarray, gyro: np.ndarray) -> bool:
         """Joints not moving and the gyro near its bias: samples to learn the bias from."""

@@ -146,6 +146,17 @@ def limit(q_new, q_prev, max_step, lower, upper, out):
         out[j] = _min(_max(q_prev[j] + step, lower[j]), upper[j])
 
 
+def warm_up(posture: np.ndarray, p: np.ndarray, idx: np.ndarray) -> None:
+    """Compile, or load from numba's cache, every kernel now: the first crawling tick must not
+    wait seconds for it (as crawld.cpg.Cpg does for the CPG). Touches no state."""
+    n = posture.shape[0]
+    out, x = np.zeros(n), np.zeros(4)
+    measured_x(posture, posture, p, idx, 1.0, 1.0, x)
+    crawl_command(x, x, posture, p, idx, 1.0, 1.0, 0.0, 0.0, 1.0, 1.0, 1.0, posture, out,
+                  robot.LOWER, robot.UPPER, out)
+    limit(posture, posture, out, robot.LOWER, robot.UPPER, out)
+
+
 class Buffers:
     """Two preallocated command vectors used in turn, so the array a tick returns is never the
     one the next tick reads as q_prev and writes (a caller may keep the last two)."""
