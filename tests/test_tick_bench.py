@@ -15,8 +15,10 @@ def test_bench_tick_json_last_line_has_the_tick_and_its_baseline():
     lines = r.stdout.strip().splitlines()
     assert lines[0].startswith("crawling tick") and len(lines) > 2
     out = json.loads(lines[-1])
-    assert set(out["tick_us"]) == set(out["baseline_tick_us"]) == {"p50", "p99", "max"}
-    assert (out["ticks"], out["baseline_ticks"]) == (100, 100)
+    for k in ("tick_us", "baseline_tick_us", "cold_tick_us", "baseline_cold_tick_us",
+              "cpg_advance_us"):
+        assert set(out[k]) == {"p50", "p99", "max"}, k
+    assert (out["ticks"], out["baseline_ticks"], out["cold_ticks"]) == (100, 100, 100)
     assert out["target_us"] == {"p50": 20.0, "p99": 60.0}
 
 

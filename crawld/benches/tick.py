@@ -5,7 +5,8 @@ NumPy: what the controller ran before crawld.tick) measured in the same run.
 
 The robot is synthetic: it reaches each target exactly, with a noisy gyro and a lurching
 torso, so every part of the tick has work to do. Both paths start from the same state and are
-driven with the same samples; their largest difference is printed."""
+driven with the same samples; their largest difference is printed. Both are timed back to back
+and again after a short sleep before each tick (the daemon's loop waits between ticks)."""
 
 from __future__ import annotations
 
@@ -102,13 +103,20 @@ def crawling(cfg: Config, seed: int = 1) -> tuple[Controller, Robot, Sensor]:
     return c, rob, s
 
 
-def _time(update, c: Controller, rob: Robot, s: Sensor, ticks: int) -> np.ndarray:
-    """µs of each of `ticks` calls, GC off as in the daemon's loop (sample making not timed)."""
+COLD_TICKS, COLD_GAP_S = 500, 0.005
+
+
+def _time(update, c: Controller, rob: Robot, s: Sensor, ticks: int, gap_s: float = 0.0):
+    """µs of each of `ticks` calls, GC off as in the daemon's loop (sample making not timed).
+    gap_s > 0 sleeps that long before each tick, as the daemon's loop waits for its sample or
+    deadline: on a busy machine other processes run meanwhile and the tick starts cold."""
     period, out = 1.0 / c.cfg.loop.rate_hz, np.empty(ticks)
     gc.collect()
     gc.disable()
     try:
         for i in range(ticks):
+            if gap_s:
+                time.sleep(gap_s)
             t0 = time.perf_counter_ns()
             q, _ = update(c, s, period)
             out[i] = (time.perf_counter_ns() - t0) / 1000.0
@@ -155,13 +163,20 @@ def main(args, cfg: Config) -> int:
     c, rob, s = crawling(cfg)
     _time(Controller.update, c, rob, s, 200)  # warm caches
     fast = _time(Controller.update, c, rob, rob.sample(c.q_cmd), ticks)
+    cold_ticks = min(ticks, COLD_TICKS)
+    cold = _time(Controller.update, c, rob, rob.sample(c.q_cmd), cold_ticks, COLD_GAP_S)
     cpg = _time(_cpg_only, c, rob, s, ticks)  # the floor: the part crawld.cpg already compiled
     c, rob, s = crawling(cfg)
     _time(readable_update, c, rob, s, 200)
     base = _time(readable_update, c, rob, rob.sample(c.q_cmd), base_ticks)
+    base_cold = _time(readable_update, c, rob, rob.sample(c.q_cmd), cold_ticks, COLD_GAP_S)
     res = {
         "tick_us": _stats(fast),
         "baseline_tick_us": _stats(base),
+        "cold_tick_us": _stats(cold),
+        "baseline_cold_tick_us": _stats(base_cold),
+        "cold_gap_s": COLD_GAP_S,
+        "cold_ticks": cold_ticks,
         "cpg_advance_us": _stats(cpg),
         "ratio": round(float(np.median(base) / np.median(fast)), 2),
         "target_us": {"p50": TARGET_P50_US, "p99": TARGET_P99_US},
@@ -179,6 +194,10 @@ def main(args, cfg: Config) -> int:
           f"p99 {res['cpg_advance_us']['p99']:8.2f} µs  (Cpg.advance alone)")
     print(f"readable numpy p50 {res['baseline_tick_us']['p50']:8.2f} µs  "
           f"p99 {res['baseline_tick_us']['p99']:8.2f} µs  ({base_ticks} ticks)")
+    print(f"after {COLD_GAP_S * 1000:g} ms asleep ({cold_ticks} ticks each, as in the daemon): kernels "
+          f"p50 {res['cold_tick_us']['p50']:.2f} µs p99 {res['cold_tick_us']['p99']:.2f} µs, "
+          f"readable p50 {res['baseline_cold_tick_us']['p50']:.2f} µs "
+          f"p99 {res['baseline_cold_tick_us']['p99']:.2f} µs")
     print(f"ratio {res['ratio']:.1f}×, target p50 ≤ {TARGET_P50_US:g} µs and p99 ≤ "
           f"{TARGET_P99_US:g} µs: {'met' if res['meets_target'] else 'NOT met'}; "
           f"kernels vs readable over 1000 ticks: max |Δq| = {agree['q_rad']:.1e} rad, "
