@@ -209,6 +209,9 @@ class Controller:
         self.last_sensor = None
 
     def update(self, s: Sensor, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """One tick: (joint targets, stiffness), limited. Both arrays belong to the controller
+        (preallocated, reused: no allocation per tick) and hold until the update after next;
+        copy them to keep them longer. Do not write into them."""
         cfg = self.cfg
         prev = self.last_sensor
         # Robot time going backwards: the robot side started again under us (sim reset). What
