@@ -256,11 +256,26 @@ class TelemetryConfig(_Section):
     queue: int = Field(2048, ge=16, le=1_000_000, description="records held for the drain thread")
     batch: int = Field(100, ge=1, le=10_000, description="ticks per send_columns batch")
     flush_s: float = Field(1.0, gt=0, le=10, description="longest a logged tick waits to be sent")
+    save_batch: int = Field(1000, ge=1, le=10_000, description="save=: ticks per batch (bigger "
+                            "chunks: a smaller file and less CPU than a live view's batch)")
+    save_flush_s: float = Field(10.0, gt=0, le=60, description="save=: longest a logged tick "
+                                "waits to be written")
     urdf: str = Field("", description="URDF shown in 3D; empty = crawld.robot.urdf_path()")
     grpc_port: int = Field(9876, ge=1, le=65535, description="--rerun serve: gRPC port")
     web_port: int = Field(9090, ge=1, le=65535, description="--rerun serve: web viewer port")
     trail_s: float = Field(3.0, gt=0, le=600, description="phase-portrait trail in the viewer, s")
     window_s: float = Field(20.0, gt=0, le=3600, description="time-series window in the viewer, s")
+    entities: Literal["default", "full"] = Field(
+        "default", description="default: URDF joint transforms every model_decimation-th logged "
+        "tick; full: every entity every logged tick")
+    model_decimation: int = Field(4, ge=1, le=1000, description="entities=default: "
+                                  "/robot/joints/* every n-th logged tick")
+    footer: Literal["close", "sink", "none"] = Field(
+        "close", description="save=: close: stream without a footer (flat memory), add it at "
+        "close with `rerun rrd filter`; sink: Rerun's file sink keeps a manifest of every "
+        "chunk in memory (grows); none: no footer")
+    serve_memory_mb: int = Field(64, ge=1, le=65536, description="--rerun serve: MiB of the "
+                                 "run the gRPC server keeps for late viewers (oldest dropped)")
 
 
 class Config(_Section):

@@ -152,6 +152,10 @@ class Telemetry:
         self.url: str | None = None  # serve: web viewer; connect: the gRPC URL; save: the file
         self.grpc_url: str | None = None  # serve: endpoint for a native viewer
         self._every = cfg.decimation
+        # entities = "default": the URDF joint transforms (/robot/joints/*, half the bytes of a
+        # tick, and derived from /joints/* anyway) every model_decimation-th logged tick
+        self._model_every = cfg.model_decimation if cfg.entities == "default" else 1
+        self._model_k = 0  # logged records seen by the drain thread (model row selection)
         self._n = 0
         self._now = (0, 0.0)  # (tick, t) of the last log() call, stamps events
         self._queue: deque | None = None
@@ -213,6 +217,8 @@ class Telemetry:
         self._thread.join(timeout)
         self._rec.flush(timeout_sec=timeout)
         self._rec.disconnect()
+        if self.kind == "save" and self.cfg.footer == "close":
+            add_footer(self.target, timeout=max(timeout, 600.0))
 
     # --- setup ------------------------------------------------------------------------------
     def _load_model(self) -> _Model | None:
@@ -225,7 +231,10 @@ class Telemetry:
     def _open(self, bp) -> None:
         rec = self._rec
         if self.kind == "save":
-            rec.save(self.target, default_blueprint=bp)
+            # Rerun's file sink keeps a manifest entry for every chunk until it writes the
+            # footer (≈ 2 kB per chunk; 72 chunks per batch): a long run grows without bound.
+            # footer = "close" streams without one and adds it at close (add_footer).
+            rec.save(self.target, default_blueprint=bp, write_footer=self.cfg.footer == "sink")
             self.url = self.target
         elif self.kind == "connect":
             rec.connect_grpc(self.target, default_blueprint=bp)
@@ -233,7 +242,9 @@ class Telemetry:
         elif self.kind == "spawn":
             rec.spawn(default_blueprint=bp)
         else:  # serve
-            self.grpc_url = rec.serve_grpc(grpc_port=self.cfg.grpc_port, default_blueprint=bp)
+            # the server buffers the run for viewers that connect late, 1 GiB unless told
+            self.grpc_url = rec.serve_grpc(grpc_port=self.cfg.grpc_port, default_blueprint=bp,
+                                           server_memory_limit=f"{self.cfg.serve_memory_mb}MiB")
             self._rr.serve_web_viewer(web_port=self.cfg.web_port, open_browser=False,
                                       connect_to=self.grpc_url)
             self.url = f"http://127.0.0.1:{self.cfg.web_port}/?url={quote(self.grpc_url, safe='')}"
@@ -268,7 +279,10 @@ class Telemetry:
     # --- drain thread -----------------------------------------------------------------------
     def _drain(self) -> None:
         q, batch, due = self._queue, [], math.inf
-        poll = min(0.05, self.cfg.flush_s)
+        saving = self.kind == "save"
+        size = self.cfg.save_batch if saving else self.cfg.batch
+        flush_s = self.cfg.save_flush_s if saving else self.cfg.flush_s
+        poll = min(0.05, flush_s)
         while True:
             stopping = self._stop.wait(poll)
             while True:
@@ -278,9 +292,9 @@ class Telemetry:
                     break
                 if isinstance(item, TickRecord):
                     if not batch:
-                        due = time.monotonic() + self.cfg.flush_s
+                        due = time.monotonic() + flush_s
                     batch.append(item)
-                    if len(batch) >= self.cfg.batch:
+                    if len(batch) >= size:
                         self._send(batch)
                         batch, due = [], math.inf
                 else:  # an event: the ticks before it go first
@@ -353,10 +367,17 @@ class Telemetry:
                                  rr.TimeColumn("sim_time", duration=t[-1:])],
                          rr.Scalars.columns(scalars=[float(self.drops)]))
         self._send_pose(tick, t, P, IMU, valid)
+        k0, m = self._model_k, self._model_every
+        self._model_k = k0 + n
         if self._model is not None:
-            for i, name, joint in self._model.joints:
-                self._put(JOINT_TF.format(joint=name), idx,
-                                 joint.compute_transform_columns(QM[:, i], clamp=False))
+            rows = np.flatnonzero((k0 + np.arange(n)) % m == 0) if m > 1 else slice(None)
+            if m == 1 or rows.size:
+                midx = [rr.TimeColumn("tick", sequence=tick[rows]),
+                        rr.TimeColumn("sim_time", duration=t[rows])]
+                qm = QM[rows]
+                for i, name, joint in self._model.joints:
+                    self._put(JOINT_TF.format(joint=name), midx,
+                              joint.compute_transform_columns(qm[:, i], clamp=False))
 
     def _put(self, path: str, idx, columns) -> None:
         if self.gate is not None:
@@ -391,6 +412,34 @@ class Telemetry:
             self._put(TORSO, [rr.TimeColumn("tick", sequence=tick[valid]),
                                      rr.TimeColumn("sim_time", duration=t[valid])],
                              rr.Points3D.columns(positions=P[valid, :3]))
+
+
+def add_footer(path: str, timeout: float = 600.0) -> bool:
+    """Give a footer-less .rrd its footer (the chunk manifest): `rerun rrd filter` with no
+    filter copies it message by message into a temporary file, chunks unchanged, and writes
+    the footer at the end; that file then replaces it. A separate process, so the manifest's
+    memory is returned when it exits (measured: 136 MB in 7.9 s, 81 MB peak RSS; `rerun rrd
+    optimize` would load the whole recording, 517 MB). False (the file kept as it is, still
+    readable, `rerun rrd verify` missing the footer) if that fails."""
+    import subprocess
+    import sys
+
+    tmp = f"{path}.footer.tmp"
+    try:
+        r = subprocess.run([sys.executable, "-m", "rerun_cli", "rrd", "filter", path, "-o", tmp],
+                           capture_output=True, text=True, timeout=timeout)
+        if r.returncode == 0 and os.path.getsize(tmp) > 0:
+            os.replace(tmp, path)
+            return True
+        log.warning("telemetry: %s kept without a footer: rerun rrd filter: %s", path,
+                    r.stderr.strip()[-500:])
+    except (OSError, subprocess.SubprocessError) as e:
+        log.warning("telemetry: %s kept without a footer: %s", path, e)
+    try:
+        os.remove(tmp)
+    except OSError:
+        pass
+    return False
 
 
 def start(spec: str | None, cfg: TelemetryConfig, robot: str = "nao",

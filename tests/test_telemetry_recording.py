@@ -51,8 +51,10 @@ def synthetic_records(n: int, rate_hz: float = 100.0, f: float = 0.8, speed: flo
         heading += turn_rate / rate_hz
 
 
-def record(path, n: int, decimation: int = 1, urdf: str = MINI_URDF, **kw) -> Telemetry:
-    tel = Telemetry(f"save={path}", TelemetryConfig(decimation=decimation, urdf=urdf, batch=32))
+def record(path, n: int, decimation: int = 1, urdf: str = MINI_URDF, entities: str = "full",
+           **kw) -> Telemetry:
+    tel = Telemetry(f"save={path}", TelemetryConfig(decimation=decimation, urdf=urdf, batch=32,
+                                                    save_batch=32, entities=entities))
     for rec in synthetic_records(n, **kw):
         tel.log(rec)
     tel.close()

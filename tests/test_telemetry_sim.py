@@ -11,6 +11,7 @@ import pytest
 
 from crawld import robot as nao
 from crawld import telemetry as tm
+from crawld.config import TelemetryConfig
 from crawld.report import read
 from tests.conftest import run_cli
 from tests.test_report_figures import plotted
@@ -34,12 +35,17 @@ def test_sim_recording_verifies_and_has_every_logged_tick_of_cpg_joints_and_atti
     assert v.returncode == 0, v.stderr
     ticks = res["loop"]["ticks"]
     entities = [tm.CPG_X, tm.CPG_Y, tm.PITCH, tm.ROLL, tm.POSE]
-    entities += [tm.JOINT_TF.format(joint=j) for j in ("LShoulderPitch", "RHipPitch", "LElbowRoll")]
-    data = read(path, entities)
+    model = [tm.JOINT_TF.format(joint=j) for j in ("LShoulderPitch", "RHipPitch", "LElbowRoll")]
+    data = read(path, entities + model)
     for e in entities:
         assert e in data, e
         assert len(data[e].tick) == math.ceil(ticks / DECIMATION), e
         assert np.all(np.diff(data[e].tick) == DECIMATION), e
+    m = TelemetryConfig().model_decimation  # the default entity set thins the URDF joints
+    for e in model:
+        assert e in data, e
+        assert len(data[e].tick) == math.ceil(math.ceil(ticks / DECIMATION) / m), e
+        assert np.all(np.diff(data[e].tick) == DECIMATION * m), e
     assert data[tm.CPG_X].v.shape[1] == len(nao.LIMBS)
     assert np.ptp(data[tm.CPG_X].v[-100:, 0]) > 1.0  # the CPG oscillates in the recording
 
