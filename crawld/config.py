@@ -266,15 +266,15 @@ class TelemetryConfig(_Section):
     trail_s: float = Field(3.0, gt=0, le=600, description="phase-portrait trail in the viewer, s")
     window_s: float = Field(20.0, gt=0, le=3600, description="time-series window in the viewer, s")
     entities: Literal["default", "full"] = Field(
-        "default", description="default: URDF joint transforms every model_decimation-th logged "
-        "tick; full: every entity every logged tick")
+        "default", description="default: /robot/joints/* and the /joints/* not in the default "
+        "view every model_decimation-th logged tick; full: every entity every logged tick")
     model_decimation: int = Field(4, ge=1, le=1000, description="entities=default: "
-                                  "/robot/joints/* every n-th logged tick")
+                                  "/robot/joints/*, unviewed /joints/* every n-th logged tick")
     footer: Literal["close", "sink", "none"] = Field(
         "close", description="save=: close: stream without a footer (flat memory), add it at "
         "close with `rerun rrd filter`; sink: Rerun's file sink keeps a manifest of every "
         "chunk in memory (grows); none: no footer")
-    serve_memory_mb: int = Field(64, ge=1, le=65536, description="--rerun serve: MiB of the "
+    serve_memory_mb: int = Field(16, ge=1, le=65536, description="--rerun serve: MiB of the "
                                  "run the gRPC server keeps for late viewers (oldest dropped)")
 
 

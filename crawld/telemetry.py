@@ -152,10 +152,15 @@ class Telemetry:
         self.url: str | None = None  # serve: web viewer; connect: the gRPC URL; save: the file
         self.grpc_url: str | None = None  # serve: endpoint for a native viewer
         self._every = cfg.decimation
-        # entities = "default": the URDF joint transforms (/robot/joints/*, half the bytes of a
-        # tick, and derived from /joints/* anyway) every model_decimation-th logged tick
+        # entities = "default": the URDF joint transforms (/robot/joints/*, derived from
+        # /joints/* anyway) and the /joints/* the default view does not plot (18 of 26) every
+        # model_decimation-th logged tick: ≈ 40 % of a tick's bytes
         self._model_every = cfg.model_decimation if cfg.entities == "default" else 1
         self._model_k = 0  # logged records seen by the drain thread (model row selection)
+        # ... and so are the /joints/* scalars the default blueprint does not plot
+        from crawld.blueprint import MAIN_JOINTS
+
+        self._viewed = {f"{side}{j}" for j in MAIN_JOINTS for side in "LR"}
         self._n = 0
         self._now = (0, 0.0)  # (tick, t) of the last log() call, stamps events
         self._queue: deque | None = None
@@ -348,8 +353,18 @@ class Telemetry:
         scalars(CPG_Y, Y)
         for i, limb in enumerate(nao.LIMBS):
             self._strips(PHASE.format(limb=limb), idx, np.stack([X[:, i], Y[:, i]], axis=1))
+        k0, m = self._model_k, self._model_every
+        self._model_k = k0 + n
+        rows = np.flatnonzero((k0 + np.arange(n)) % m == 0) if m > 1 else slice(None)
+        thin = [rr.TimeColumn("tick", sequence=tick[rows]),
+                rr.TimeColumn("sim_time", duration=t[rows])] if m > 1 else idx
+        some = m == 1 or rows.size > 0
         for i, name in enumerate(nao.NAMES):
-            scalars(JOINT.format(joint=name), np.stack([QT[:, i], QM[:, i]], axis=1))
+            if m == 1 or name in self._viewed:
+                scalars(JOINT.format(joint=name), np.stack([QT[:, i], QM[:, i]], axis=1))
+            elif some:  # not in the default view: thinned like the model
+                self._put(JOINT.format(joint=name), thin, rr.Scalars.columns(
+                    scalars=np.stack([QT[rows, i], QM[rows, i]], axis=1)))
         deg = np.degrees(IMU)
         scalars(ROLL, deg[:, 0])
         scalars(PITCH, deg[:, 1])
@@ -367,17 +382,11 @@ class Telemetry:
                                  rr.TimeColumn("sim_time", duration=t[-1:])],
                          rr.Scalars.columns(scalars=[float(self.drops)]))
         self._send_pose(tick, t, P, IMU, valid)
-        k0, m = self._model_k, self._model_every
-        self._model_k = k0 + n
-        if self._model is not None:
-            rows = np.flatnonzero((k0 + np.arange(n)) % m == 0) if m > 1 else slice(None)
-            if m == 1 or rows.size:
-                midx = [rr.TimeColumn("tick", sequence=tick[rows]),
-                        rr.TimeColumn("sim_time", duration=t[rows])]
-                qm = QM[rows]
-                for i, name, joint in self._model.joints:
-                    self._put(JOINT_TF.format(joint=name), midx,
-                              joint.compute_transform_columns(qm[:, i], clamp=False))
+        if self._model is not None and some:
+            qm = QM[rows]
+            for i, name, joint in self._model.joints:
+                self._put(JOINT_TF.format(joint=name), thin,
+                          joint.compute_transform_columns(qm[:, i], clamp=False))
 
     def _put(self, path: str, idx, columns) -> None:
         if self.gate is not None:

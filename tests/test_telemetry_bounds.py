@@ -11,6 +11,7 @@ import subprocess
 
 import numpy as np
 
+from crawld import robot as nao
 from crawld import telemetry as tm
 from crawld.config import TelemetryConfig
 from crawld.report import read
@@ -45,6 +46,12 @@ def test_default_entity_set_logs_the_model_every_nth_logged_tick_and_the_rest_ev
         np.testing.assert_array_equal(data[e].tick, logged, err_msg=e)
     for e in tfs:  # the URDF joints: every m-th logged tick, starting with the first
         np.testing.assert_array_equal(data[e].tick, logged[::m], err_msg=e)
+    unviewed = tm.JOINT.format(joint="LKneePitch")  # not plotted by the default blueprint
+    got = read(path, [unviewed])[unviewed]
+    np.testing.assert_array_equal(got.tick, logged[::m])
+    src = list(synthetic_records(n))
+    i = nao.INDEX["LKneePitch"]
+    np.testing.assert_allclose(got.v, [[src[k].q_target[i], src[k].q_meas[i]] for k in logged[::m]])
 
 
 def test_full_entity_set_logs_the_model_every_logged_tick(tmp_path):
