@@ -133,6 +133,9 @@ def build_parser() -> argparse.ArgumentParser:
         if kind == "loop":
             b.add_argument("--rerun", metavar="SPEC",
                            help="also measure the loop with this telemetry against off")
+        if kind == "latency":
+            b.add_argument("--transport", choices=("tcp", "unixsock"), default="tcp",
+                           help="tcp/127.0.0.1 or a unixsock-stream/ socket (on-host only)")
     return ap
 
 

@@ -198,7 +198,13 @@ class Controller:
             raise CommandError(f"mode: cannot {verb}, no sensor sample from the bridge yet")
         target = "crawling" if verb == "start" else "paused"
         if verb == "start" and self.mode != "crawling":
-            self._steer_command()  # a start at turn 0 holds the heading from before it
+            s = self.last_sensor
+            if safety.prone(s.imu_angle, self.cfg.safety):
+                # lying at ~90° pitch the heading is ill-defined (the torso's x axis points at
+                # the floor): hold the one it has once up and crawling instead
+                self.steering.command(None)
+            else:
+                self._steer_command()  # a start at turn 0 holds the heading from before it
         if self.mode in ("crawling", "paused"):
             self._enter(target, f"{verb} command")
         elif self.mode == "posture":

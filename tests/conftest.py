@@ -3,6 +3,7 @@ are always stopped."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -89,3 +90,12 @@ def procs():
 def run_cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "crawld.cli", *args], cwd=ROOT,
                           capture_output=True, text=True, timeout=timeout)
+
+
+def bench_json(*args: str, timeout: float = 120) -> tuple[list[str], dict]:
+    """`crawld bench ... --json` as a process: (its human lines, the JSON object it ends with)."""
+    r = run_cli("bench", *args, "--json", timeout=timeout)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.strip().splitlines()
+    assert len(lines) > 2, r.stdout  # human lines first
+    return lines, json.loads(lines[-1])

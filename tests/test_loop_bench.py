@@ -1,16 +1,11 @@
 """`crawld bench loop` keeps its CLI contract: human lines, then the JSON object last."""
 
-import json
-
-from .conftest import run_cli
+from .conftest import bench_json, run_cli
 
 
 def test_bench_loop_json_last_line_has_the_contract_fields():
-    r = run_cli("bench", "loop", "--seconds", "0.3", "--json")
-    assert r.returncode == 0, r.stderr
-    lines = r.stdout.strip().splitlines()
-    assert lines[0].startswith("realtime: ") and len(lines) > 2
-    out = json.loads(lines[-1])
+    lines, out = bench_json("loop", "--seconds", "0.3")
+    assert lines[0].startswith("realtime: ")
     assert {"rate_hz", "seconds", "jitter_us", "overruns", "baseline_jitter_us"} <= set(out)
     assert set(out["jitter_us"]) == set(out["baseline_jitter_us"]) == {"p50", "p99", "max"}
     assert (out["rate_hz"], out["seconds"]) == (100.0, 0.3)

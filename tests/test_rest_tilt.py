@@ -180,6 +180,15 @@ def test_rest_when_already_prone_goes_straight_to_the_prone_posture():
     assert roll.max() <= posture.prone()[robot.INDEX["LShoulderRoll"]] + 1e-9  # not via elbows-out
 
 
+def test_start_from_prone_holds_the_heading_it_has_once_up_not_the_ill_defined_one_lying():
+    lying = Robot(pitch=90.0, contacts=TORSO, stiffness=0.0)
+    lying.c.command("mode", "start")
+    assert lying.c.steering.hold is None  # at 90° pitch the torso's heading means nothing
+    kneeling = Robot(pitch=57.0, contacts=HANDS_KNEES, stiffness=0.0)
+    kneeling.c.command("mode", "start")
+    assert kneeling.c.steering.hold == pytest.approx(0.0)  # the heading before the start
+
+
 def test_start_from_prone_is_allowed_and_gets_up_through_the_getup_keyframes():
     r = Robot(pitch=90.0, contacts=TORSO, stiffness=0.0)
     assert r.c.upright() == ""  # lying on the belly is a posture to start from

@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import math
 import os
-import signal
-import subprocess
 
 import numpy as np
 
@@ -16,7 +14,8 @@ from crawld import telemetry as tm
 from crawld.config import TelemetryConfig
 from crawld.report import read
 from crawld.telemetry import Telemetry
-from tests.test_telemetry_recording import MINI_JOINTS, MINI_URDF, RERUN, synthetic_records, verify
+from tests.test_telemetry_recording import (MINI_JOINTS, MINI_URDF, saving_viewer, stop_viewer,
+                                            synthetic_records, ticks_saved, verify)
 
 
 def _save(path, n: int, **cfg) -> Telemetry:
@@ -105,18 +104,9 @@ def test_serve_keeps_only_serve_memory_mb_for_a_late_viewer(tmp_path):
         wait_for(lambda: tel.sent == n, timeout=120, every=0.1, what=f"{n} ticks sent")
         tel._rec.flush(timeout_sec=60)  # all of it handed to the server before a viewer exists
         out = tmp_path / "late.rrd"
-        viewer = subprocess.Popen([RERUN, tel.grpc_url, "--save", str(out)],
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                  start_new_session=True)
-
-        def newest_arrived():
-            try:
-                s = read(out, [tm.CPG_X]).get(tm.CPG_X)
-            except Exception:  # still being written
-                return False
-            return s is not None and s.tick.size > 0 and s.tick[-1] == n - 1
-
-        wait_for(newest_arrived, timeout=60, every=0.2, what="the newest tick at the late viewer")
+        viewer = saving_viewer(tel.grpc_url, out)
+        wait_for(lambda: (ticks_saved(out) or [-1])[-1] == n - 1, timeout=60, every=0.2,
+                 what="the newest tick at the late viewer")
         got = read(out, [tm.CPG_X, tm.PITCH])
         assert got[tm.CPG_X].tick[0] > n // 2, got[tm.CPG_X].tick[:3]  # the oldest dropped
         assert got[tm.PITCH].tick[-1] == n - 1
@@ -125,7 +115,5 @@ def test_serve_keeps_only_serve_memory_mb_for_a_late_viewer(tmp_path):
         static = {ch.entity_path for ch in RrdReader(str(out)).stream() if ch.is_static}
         assert any(p.startswith("/robot/") for p in static)  # static data is never dropped
     finally:
-        if viewer is not None:
-            os.killpg(viewer.pid, signal.SIGKILL)
-            viewer.wait()
+        stop_viewer(viewer)
         tel.close()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -213,7 +214,6 @@ def test_valid_specs_parse_to_kind_and_target(spec, kind, target):
 
 
 def test_serve_gives_a_web_viewer_url_and_a_grpc_endpoint_a_rerun_client_streams_from(tmp_path):
-    import signal
     import urllib.request
 
     from crawld.zsession import free_port
@@ -230,21 +230,30 @@ def test_serve_gives_a_web_viewer_url_and_a_grpc_endpoint_a_rerun_client_streams
         for rec in synthetic_records(120):
             tel.log(rec)
         out = tmp_path / "streamed.rrd"
-        # the rerun CLI as a client of the endpoint, saving what it receives
-        viewer = subprocess.Popen([RERUN, tel.grpc_url, "--save", str(out)],
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                  start_new_session=True)
-
-        def streamed():
-            try:
-                s = read(out, [tm.CPG_X]).get(tm.CPG_X)
-            except Exception:  # still being written
-                return False
-            return s is not None and s.tick.size == 120
-
-        wait_for(streamed, timeout=60, every=0.2, what="120 ticks streamed over gRPC")
+        viewer = saving_viewer(tel.grpc_url, out)
+        wait_for(lambda: (ticks_saved(out) or [0])[-1] == 119 and len(ticks_saved(out)) == 120,
+                 timeout=60, every=0.2, what="120 ticks streamed over gRPC")
     finally:
-        if viewer is not None:
-            os.killpg(viewer.pid, signal.SIGKILL)
-            viewer.wait()
+        stop_viewer(viewer)
         tel.close()
+
+
+def saving_viewer(grpc_url: str, out) -> subprocess.Popen:
+    """The rerun CLI as a client of a serve endpoint, saving what it receives to out."""
+    return subprocess.Popen([RERUN, grpc_url, "--save", str(out)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+
+
+def ticks_saved(out) -> list[int]:
+    """The ticks of /cpg/x the viewer has saved so far ([] while the file is being written)."""
+    try:
+        s = read(out, [tm.CPG_X]).get(tm.CPG_X)
+    except Exception:  # still being written
+        return []
+    return [] if s is None else s.tick.tolist()
+
+
+def stop_viewer(viewer: subprocess.Popen | None) -> None:
+    if viewer is not None:
+        os.killpg(viewer.pid, signal.SIGKILL)
+        viewer.wait()

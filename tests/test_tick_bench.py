@@ -1,20 +1,15 @@
 """`crawld bench tick` keeps its CLI contract, and its baseline is the same tick: the kernels and
 the readable functions drive the controller to the same commands."""
 
-import json
-
 from crawld.benches import tick as bench
 from crawld.config import Config
 
-from .conftest import run_cli
+from .conftest import bench_json, run_cli
 
 
 def test_bench_tick_json_last_line_has_the_tick_and_its_baseline():
-    r = run_cli("bench", "tick", "--seconds", "1", "--json")
-    assert r.returncode == 0, r.stderr
-    lines = r.stdout.strip().splitlines()
-    assert lines[0].startswith("crawling tick") and len(lines) > 2
-    out = json.loads(lines[-1])
+    lines, out = bench_json("tick", "--seconds", "1")
+    assert lines[0].startswith("crawling tick")
     for k in ("tick_us", "baseline_tick_us", "cold_tick_us", "baseline_cold_tick_us",
               "cpg_advance_us"):
         assert set(out[k]) == {"p50", "p99", "max"}, k

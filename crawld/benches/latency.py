@@ -1,4 +1,6 @@
-"""`crawld bench latency`: sensor sample published → joint command received, over zenoh loopback.
+"""`crawld bench latency`: sensor sample published → joint command received, over zenoh on one
+host: TCP loopback (default) or a Unix socket (`--transport unixsock`, `unixsock-stream/PATH`
+endpoints, which every crawld process accepts in --listen/--connect).
 
 This process plays the bridge: it publishes a sensor sample at 100 Hz and times the command
 that answers it (command.ack == sample.seq). The daemon is a real `crawld run --lockstep`
@@ -9,9 +11,11 @@ compute) — what zenoh and two Python callbacks cost on their own.
 
 from __future__ import annotations
 
+import itertools
 import json
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 
@@ -21,6 +25,7 @@ from crawld import posture, protocol, robot
 from crawld.zsession import control_publisher, free_port, open_session
 
 ROBOT = "bench"
+_SOCKETS = itertools.count()
 
 
 def _sample() -> protocol.Sensor:
@@ -47,7 +52,6 @@ def _measure(session, seconds: float, warmup: float = 1.0) -> np.ndarray:
     sub = session.declare_subscriber(keys["command"], on_cmd)
     s, sent, lat = _sample(), {}, []
     period, seq = 0.01, 0
-    end_warm = time.monotonic() + warmup
     deadline = time.monotonic() + 30
     # wait until the other side answers at all
     while not box and time.monotonic() < deadline:
@@ -58,6 +62,8 @@ def _measure(session, seconds: float, warmup: float = 1.0) -> np.ndarray:
         got.clear()
     if not box:
         raise RuntimeError("nobody answered the sensor samples")
+    # warm-up and window from the first answer: the daemon's start-up is not in the window
+    end_warm = time.monotonic() + warmup
     stop_at = end_warm + seconds
     nxt = time.monotonic()
     while time.monotonic() < stop_at:
@@ -111,18 +117,31 @@ def _run_peer(cmd: list[str], ep: str, seconds: float) -> np.ndarray:
             p.kill()
 
 
+def endpoint(transport: str, tmp: str) -> str:
+    """A fresh endpoint of the transport: TCP on loopback, or a Unix socket in tmp."""
+    if transport == "unixsock":
+        return f"unixsock-stream/{tmp}/peer-{next(_SOCKETS)}.sock"
+    return f"tcp/127.0.0.1:{free_port()}"
+
+
 def main(args, cfg) -> int:
     seconds = args.seconds or 10.0
-    ep = f"tcp/127.0.0.1:{free_port()}"
+    transport = getattr(args, "transport", "tcp")
+    with tempfile.TemporaryDirectory() as tmp:
+        return _main(args, seconds, transport, tmp)
+
+
+def _main(args, seconds: float, transport: str, tmp: str) -> int:
+    ep = endpoint(transport, tmp)
     base = _run_peer([sys.executable, "-m", "crawld.benches.latency", ep], ep, seconds)
-    ep2 = f"tcp/127.0.0.1:{free_port()}"
+    ep2 = endpoint(transport, tmp)
     daemon = [sys.executable, "-m", "crawld.cli", "run", "--lockstep", "--robot", ROBOT,
               "--listen", ep2, "--set", "daemon.bridge_timeout_ms=1000"]
     lat = _run_peer(daemon, ep2, seconds)
-    out = {**_stats(lat), "seconds": seconds, "baseline": _stats(base)}
+    out = {**_stats(lat), "seconds": seconds, "transport": transport, "baseline": _stats(base)}
     if out["p99_us"] and out["baseline"]["p99_us"]:
         out["ratio_p99"] = round(out["p99_us"] / out["baseline"]["p99_us"], 2)
-    print(f"sensor → command over zenoh loopback: p50 {out['p50_us']} µs, p99 {out['p99_us']} µs,"
+    print(f"sensor → command over zenoh {transport}: p50 {out['p50_us']} µs, p99 {out['p99_us']} µs,"
           f" max {out['max_us']} µs ({out['n']} samples)")
     b = out["baseline"]
     print(f"baseline echo (no decode, no compute): p50 {b['p50_us']} µs, p99 {b['p99_us']} µs")
