@@ -17,7 +17,7 @@ import numpy as np
 
 from crawld import gaits, posture, robot, safety, tick, turning
 from crawld.heading import HeadingEstimator, cycle_period
-from crawld.steering import Steering, max_rate_dps
+from crawld.steering import Steering
 from crawld.commands import CommandError
 from crawld.config import Config
 from crawld.cpg import Cpg
@@ -383,7 +383,7 @@ class Controller:
         # cannot turn as asked, and a reference run ahead meanwhile would be caught up later
         steady = self.engage >= 1.0 and abs(self.speed - self.speed_cmd) < 1e-6
         crawling = self.mode == "crawling" and self.speed > 0
-        rate = self.turn * max_rate_dps(cfg.turn, self.speed) if crawling else 0.0
+        rate = self.turn * st.max_rate(self.speed) if crawling else 0.0
         if crawling and steady:
             st.u_max = (turning.effort_max(cfg.turn) if self.speed >= cfg.turn.stride_min_speed
                         else 1.0)  # what the allocation can use at this speed

@@ -20,15 +20,6 @@ from numba import njit
 
 from crawld.config import ImuConfig
 
-MIN_COS_PITCH = 0.2  # beyond ±78° pitch the Euler yaw rate is ill-conditioned: clamp
-
-
-def yaw_rate(gyro: np.ndarray, roll: float, pitch: float) -> float:
-    """ZYX Euler kinematics: ψ̇ = (sinφ·ω_y + cosφ·ω_z) / cosθ (rad/s, counter-clockwise from
-    above), the rate of the heading of the torso's x axis projected on the ground."""
-    c = max(math.cos(pitch), MIN_COS_PITCH)
-    return (math.sin(roll) * gyro[1] + math.cos(roll) * gyro[2]) / c
-
 
 def _rot(yaw: float, pitch: float, roll: float) -> np.ndarray:
     """ZYX: Rz(yaw)·Ry(pitch)·Rx(roll), the torso in the world as the IMU angles describe it."""

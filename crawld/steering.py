@@ -11,24 +11,32 @@ not corrected; the reference is compared lagged by half that window, as the mean
 
 from __future__ import annotations
 
+import bisect
+
 import numpy as np
 
 from crawld.config import TurnConfig
 from crawld.turning import effort_max
 
 
-def max_rate_dps(cfg: TurnConfig, speed: float) -> float:
-    """°/s at |turn| = 1 at this speed multiplier (the documented curve, interpolated)."""
+def rate_curve(cfg: TurnConfig) -> tuple[np.ndarray, np.ndarray]:
+    """turn.max_rate_dps as (speeds, °/s) arrays (a single number: one point, every speed)."""
     pts = cfg.max_rate_dps
     if not isinstance(pts, list):
-        return float(pts)
+        return np.array([0.0]), np.array([float(pts)])
     s, r = zip(*pts)
-    return float(np.interp(speed, s, r))
+    return np.array(s, dtype=float), np.array(r, dtype=float)
+
+
+def max_rate_dps(cfg: TurnConfig, speed: float) -> float:
+    """°/s at |turn| = 1 at this speed multiplier (the documented curve, interpolated)."""
+    return float(np.interp(speed, *rate_curve(cfg)))
 
 
 class Steering:
     def __init__(self, cfg: TurnConfig):
         self.cfg = cfg
+        self._curve = tuple(a.tolist() for a in rate_curve(cfg))  # once: asked every tick
         self.u_max = effort_max(cfg)
         self.ref = 0.0  # reference heading, ° (the estimator's frame)
         self.integral = 0.0  # ° s
@@ -38,6 +46,15 @@ class Steering:
         self.error = 0.0  # °
         self._retarget = True
         self.hold: float | None = None  # ° held at turn 0 (the heading at the command)
+
+    def max_rate(self, speed: float) -> float:
+        """max_rate_dps(cfg, speed) in plain floats (np.interp costs ~4 µs a tick)."""
+        s, r = self._curve
+        i = bisect.bisect_right(s, speed)
+        if i == 0 or i == len(s):
+            return r[0] if i == 0 else r[-1]
+        u = (speed - s[i - 1]) / (s[i] - s[i - 1])
+        return r[i - 1] + u * (r[i] - r[i - 1])
 
     def command(self, hold_deg: float | None) -> None:
         """A new turn command: hold_deg (the heading then) for turn 0, None to track a rate."""

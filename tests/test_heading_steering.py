@@ -24,10 +24,10 @@ def body_gyro(yaw_rate: float, roll: float, pitch: float) -> np.ndarray:
 
 
 @pytest.mark.parametrize("roll", [0.0, 0.2, -0.3])
-def test_yaw_rate_reads_a_turn_about_the_vertical_at_the_crawl_pitch(roll):
+def test_heading_step_reads_a_turn_about_the_vertical_at_the_crawl_pitch(roll):
     # at 57° pitch most of a turn shows on the gyro's x axis, not z: reading z alone is wrong
     g = body_gyro(0.1, roll, PITCH)
-    assert heading.yaw_rate(g, roll, PITCH) == pytest.approx(0.1, rel=1e-9)
+    assert heading.heading_step(0.0, (roll, PITCH, 0.0), g, DT) / DT == pytest.approx(0.1, rel=1e-9)
     assert abs(g[2] - 0.1) > 0.04
 
 
@@ -45,8 +45,10 @@ def test_bias_learned_while_still_keeps_heading_from_drifting():
         est.update(bias + noise * rng.standard_normal(3), angles, False, 0.8)
     assert abs(math.degrees(est.heading - h0)) < 1.0
     # without the bias estimate the same minute would have drifted ~1 °/s
-    raw = heading.yaw_rate(bias, 0.0, PITCH)
-    assert math.degrees(raw) * 60 > 50
+    raw = 0.0
+    for _ in range(6000):  # the same minute with the bias uncorrected
+        raw = heading.heading_step(raw, angles, bias, DT)
+    assert abs(math.degrees(raw)) > 50
 
 
 def test_moving_joints_are_not_taken_for_stillness():
@@ -137,6 +139,10 @@ def test_max_rate_follows_the_documented_curve_or_a_constant():
     assert steering.max_rate_dps(cfg, 2.0) == pytest.approx(3.0)
     assert steering.max_rate_dps(TurnConfig(max_rate_dps=1.5), 0.7) == 1.5
     assert all(steering.max_rate_dps(TurnConfig(), s) >= 1.5 for s in np.arange(0.5, 1.61, 0.05))
+    for c in (cfg, TurnConfig(), TurnConfig(max_rate_dps=1.5)):  # the loop's own lookup agrees
+        st = steering.Steering(c)
+        for s in np.arange(0.0, 2.5, 0.01):
+            assert st.max_rate(s) == pytest.approx(steering.max_rate_dps(c, s), abs=1e-12)
 
 
 def _vel(vx, wz) -> bytes:
