@@ -3,7 +3,7 @@
 One `update(sensor, dt)` per control tick returns joint targets and stiffness (the
 ros2_control read → update → write middle). Commands come in through `command()`, which
 validates against the current state and either applies or raises CommandError (state
-unchanged). Time is the tick's dt (wall-clock period, or sim period in lockstep).
+unchanged). Time is the tick's dt: the robot clock's advance in whole periods (daemon.robot_dt).
 
 Modes: idle → posture → crawling ⇄ paused → resting; fault (bridge lost, fallen) from anywhere.
 """
@@ -88,7 +88,7 @@ class Controller:
         self._joints = tick.joint_index()
         self._out = tick.Buffers()
         self._x_meas = np.zeros(4)
-        self._slew_for, self._slew = None, None
+        self._slew: dict = {}  # (dt, slew_scale) → safety.slew_step
         tick.warm_up(self.posture, self._map, self._joints)
 
     # --- state ---------------------------------------------------------------------------
@@ -244,7 +244,7 @@ class Controller:
         # reached, paused): while a posture is being played the torso turns for real
         held = self.mode != "crawling" and not self._moving
         est.update(s.gyro, s.imu_angle, held and est.still(s.dq, s.gyro),
-                   self._window(dt))
+                   self._window(dt), max(1, round(dt / est.dt)))
         if self._blend < 1.0:
             self._blend = min(1.0, self._blend + dt / cfg.commands.gait_blend_s)
             self.cpg.set_coupling(*self._current_coupling())
@@ -278,11 +278,14 @@ class Controller:
         return self.q_cmd, self.stiff_cmd
 
     def _max_step(self, dt: float) -> np.ndarray:
-        """safety.slew_step, computed again only when dt or the scale changes."""
+        """safety.slew_step, computed once per dt and scale."""
         key = (dt, self.cfg.safety.slew_scale)
-        if key != self._slew_for:
-            self._slew_for, self._slew = key, safety.slew_step(*key)
-        return self._slew
+        step = self._slew.get(key)
+        if step is None:
+            if len(self._slew) > 16:  # a few whole periods in practice; bound it anyway
+                self._slew.clear()
+            step = self._slew[key] = safety.slew_step(*key)
+        return step
 
     def _ramps(self, dt: float) -> None:
         cfg, crawling = self.cfg, self.mode == "crawling"

@@ -21,7 +21,7 @@ import zenoh
 from crawld import commands, protocol
 from crawld.config import Config
 from crawld.controller import Controller
-from crawld.loop import ExternalTicker, Ticker
+from crawld.loop import ExternalTicker, Ticker, robot_dt
 from crawld.notify import Notifier
 from crawld.zsession import control_publisher, open_session, reply_json
 
@@ -64,6 +64,8 @@ class Daemon:
         self._bridge_alive = False
         self.sensors_refused = 0
         self.cmd_seq = 0
+        self._robot_t: float | None = None  # robot time of the sample last ticked on
+        self._last = None  # (targets, stiffness) of the last update
         self._compute_ns = 0
         self._mode_seen, self.mode_since = self.ctl.mode, time.monotonic()
         self.stop = threading.Event()
@@ -207,8 +209,13 @@ class Daemon:
                         self.ctl.sensor_lost()
                         self._note_mode()
         else:
+            dt = robot_dt(self._robot_t, s.sim_time, self.period)
+            self._robot_t = s.sim_time
             with self.lock:
-                q, stiff = self.ctl.update(s, self.period)
+                if dt > 0 or self._last is None:
+                    self._last = self.ctl.update(s, dt)
+                # else the same sample again (a tick ahead of the bridge): the same targets
+                q, stiff = self._last
                 self._note_mode()
             self.cmd_seq += 1
             self._pub.put(protocol.encode_command(protocol.Command(
@@ -251,11 +258,19 @@ class Daemon:
                     self.ticker.tick()
             else:
                 self.ticker.wait()
-                with self._cond:
-                    s = self._sensor
-                    if s is not None and time.monotonic() - self._sensor_at > timeout:
-                        s = self._sensor = None
+                s = self._fresh_sensor(timeout)
             self.tick(s)
+
+    def _fresh_sensor(self, timeout: float) -> protocol.Sensor | None:
+        """The last sample, or None once it is older than timeout. A stale one may be our own
+        stall (GC, a starved CPU: this thread ran first and the subscriber's sample is still
+        queued behind the GIL), so it gets one period to arrive before the bridge is lost."""
+        with self._cond:
+            if self._sensor is not None and time.monotonic() - self._sensor_at > timeout:
+                self._cond.wait(self.period)
+                if self._sensor is not None and time.monotonic() - self._sensor_at > timeout:
+                    self._sensor = None
+            return self._sensor
 
     def shutdown(self, rest_timeout: float | None = None) -> None:
         """SIGTERM path: rest (lie down, stiffness off), then stop; waits at most the rest's

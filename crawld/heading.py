@@ -194,7 +194,14 @@ class HeadingEstimator:
         return bool(np.max(np.abs(dq)) < self.cfg.still_dq and np.max(np.abs(gyro - self.bias))
                     < math.radians(self.cfg.still_gyro_dps))
 
-    def update(self, gyro: np.ndarray, imu_angle: np.ndarray, still: bool, window_s: float) -> None:
+    def update(self, gyro: np.ndarray, imu_angle: np.ndarray, still: bool, window_s: float,
+               periods: int = 1) -> None:
+        """One sample that stands for `periods` sample periods of robot time (a late tick: the
+        gyro is held over the gap, the ring keeps one entry per period)."""
+        for _ in range(periods):
+            self._one(gyro, imu_angle, still, window_s)
+
+    def _one(self, gyro: np.ndarray, imu_angle: np.ndarray, still: bool, window_s: float) -> None:
         dt = self.dt
         if still:  # running mean at first, then an exponential mean over bias_tau_s
             self.still_s += dt

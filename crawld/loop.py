@@ -216,3 +216,16 @@ class ExternalTicker(_Ticks):
         return self._k
 
     tick = wait
+
+
+MAX_TICK_PERIODS = 5  # one tick integrates at most this many periods of robot time (a stall)
+
+
+def robot_dt(prev: float | None, now: float, period: float) -> float:
+    """The robot clock's advance since the last tick in whole control periods: the CPG, the
+    postures and the ramps keep the robot's time when our ticks are late or doubled (0 for the
+    same sample again), while the slew limit never widens past MAX_TICK_PERIODS. A first
+    sample, or a clock that went back (the robot side restarted), counts as one period."""
+    if prev is None or now < prev:
+        return period
+    return min(round((now - prev) / period), MAX_TICK_PERIODS) * period

@@ -170,3 +170,18 @@ def test_vel_outside_what_the_gait_reaches_is_refused_naming_the_range(payload, 
     if payload == _vel(5, 0):
         lo, hi = commands.vx_range(CommandConfig())
         assert f"[{round(lo, 4):g}, {round(hi, 4):g}]" in str(e.value)
+
+
+def test_a_late_sample_integrates_the_robot_time_it_stands_for():
+    # ticks that came late (each sample standing for 1, 2 or 3 periods) read the same turn as
+    # one sample every period: the heading keeps the robot's time, not the tick count
+    g = body_gyro(math.radians(10.0), 0.0, PITCH)
+    angles = np.array([0.0, PITCH, 0.0])
+    every, late = (heading.HeadingEstimator(ImuConfig(), DT) for _ in range(2))
+    for _ in range(300):
+        every.update(g, angles, False, 1.0)
+    for k in [1, 2, 3] * 50:
+        late.update(g, angles, False, 1.0, periods=k)
+    assert math.degrees(late.heading) == pytest.approx(30.0, rel=1e-9)
+    assert late.heading == pytest.approx(every.heading, rel=1e-12)
+    assert late.heading_mean == pytest.approx(every.heading_mean, rel=1e-12)

@@ -6,7 +6,7 @@ import time
 import numpy as np
 import pytest
 
-from crawld.loop import ExternalTicker, LoopStats, Ticker
+from crawld.loop import MAX_TICK_PERIODS, ExternalTicker, LoopStats, Ticker, robot_dt
 
 SUMMARY_KEYS = {"rate_hz", "ticks", "overruns", "jitter_us", "compute_us"}
 PCT_KEYS = {"p50", "p99", "max"}
@@ -135,3 +135,13 @@ def test_summary_is_plain_json_types():
     s = tk.summary()
     assert json.loads(json.dumps(s)) == s
     assert not any(isinstance(v, np.generic) for v in s["jitter_us"].values())
+
+
+def test_robot_dt_counts_whole_periods_of_robot_time_and_caps_a_stall():
+    p = 0.01
+    assert robot_dt(None, 5.0, p) == p  # first sample
+    assert robot_dt(5.0, 5.01, p) == pytest.approx(p)
+    assert robot_dt(5.0, 5.0, p) == 0.0  # the same sample again: no time passed
+    assert robot_dt(5.0, 5.0301, p) == pytest.approx(3 * p)  # two ticks missed
+    assert robot_dt(5.0, 9.0, p) == pytest.approx(MAX_TICK_PERIODS * p)  # a stall
+    assert robot_dt(5.0, 0.01, p) == p  # the robot side restarted

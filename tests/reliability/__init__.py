@@ -26,6 +26,10 @@ from crawld.zsession import open_session, query_json
 from ..conftest import endpoint, wait_for
 
 CFG = Config()  # the tests run every process on the defaults
+# ... but where a test is not about the bridge timeout: a realtime bridge on a shared 2-core
+# test box can be starved past the robot default of 100 ms (a dead bridge is still seen at once
+# through its liveliness token)
+SLACK_TIMEOUT = ("--set", "daemon.bridge_timeout_ms=400")
 
 
 def fallen_sample(s: protocol.Sensor) -> bool:

@@ -4,6 +4,7 @@ link lease. Woken up again (SIGCONT), it reconnects and the robot crawls again."
 
 import os
 import signal
+import time
 
 import pytest
 
@@ -12,13 +13,17 @@ from crawld.zsession import LEASE_MS
 from ..conftest import wait_for
 from . import CFG, Stack, ms
 
+FREEZES = 5
+FREEZE_S = 3 * CFG.daemon.bridge_timeout_ms / 1000
+
 
 @pytest.fixture
 def stack(procs):
     st = Stack(procs, "frozen")
     yield st
-    if st.bridge is not None and st.bridge.p.poll() is None:
-        os.kill(st.bridge.p.pid, signal.SIGCONT)  # a stopped process cannot act on SIGTERM
+    for proc in (st.bridge, st.daemon):  # a stopped process cannot act on SIGTERM
+        if proc is not None and proc.p.poll() is None:
+            os.kill(proc.p.pid, signal.SIGCONT)
     st.close()
 
 
@@ -53,3 +58,25 @@ def test_bridge_frozen_by_sigstop_faults_within_bridge_timeout_token_goes_within
     # woken up: the same process finds its peers again and the daemon drives it again
     stack.wait_connected(timeout=30)
     stack.start_crawling()
+
+
+@pytest.mark.slow
+def test_daemon_frozen_longer_than_bridge_timeout_does_not_call_a_live_bridge_lost(stack):
+    """A daemon stalled by itself (SIGSTOP here; a GC pause or a starved CPU on a robot) wakes to
+    a stale last sample while the bridge's newer ones wait in its own queue: that is not a lost
+    bridge, and it crawls on."""
+    obs = stack.obs
+    stack.start_bridge()
+    daemon = stack.start_daemon()
+    stack.wait_connected()
+    stack.start_crawling()
+    for _ in range(FREEZES):
+        os.kill(daemon.p.pid, signal.SIGSTOP)
+        n = len(obs.sensors)
+        wait_for(lambda: len(obs.sensors) > n and obs.sensors[-1][1].stamp_ns / 1e9
+                 > obs.sensors[n][1].stamp_ns / 1e9 + FREEZE_S, what="the bridge going on alone")
+        os.kill(daemon.p.pid, signal.SIGCONT)
+        t0 = time.monotonic_ns()
+        wait_for(lambda: obs.commands[-1][1].stamp_ns > t0, what="the daemon ticking again")
+        st = obs.status()
+        assert (st["mode"], st["fault"]) == ("crawling", ""), st

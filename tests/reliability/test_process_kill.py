@@ -7,7 +7,7 @@ import time
 import pytest
 
 from ..conftest import wait_for
-from . import CFG, Stack, ms, sigkill, summary, tail
+from . import CFG, SLACK_TIMEOUT, Stack, ms, sigkill, summary, tail
 
 KILLS = 10
 
@@ -52,7 +52,7 @@ def test_daemon_sigkilled_mid_crawl_ten_times_bridge_holds_the_last_targets_with
     hold = []
     for i in range(KILLS):
         started = time.monotonic_ns()
-        stack.start_daemon()
+        stack.start_daemon(*SLACK_TIMEOUT)  # what is measured here is the bridge's watchdog
         stack.wait_connected()
         stack.start_crawling()
         killed = sigkill(stack.daemon)

@@ -11,10 +11,10 @@ import pytest
 from crawld.protocol import CONTACT_BITS
 
 from ..conftest import run_cli, wait_for
-from . import CFG, Stack
+from . import CFG, SLACK_TIMEOUT, Stack, tail
 
 CRAWL_S = 10.0
-UP_S = 20.0  # from `start` lying prone: back up and crawling at least MIN_UP_M in this long
+UP_S = 10.0  # from `start` lying prone: back up, then at least MIN_UP_M in this much crawling
 MIN_UP_M = 0.5
 MAX_LATERAL_DEG = 15.0  # the torso's left-right axis never tilts more: it does not roll onto a side
 MAX_TOUCHDOWN_MPS = 0.3
@@ -24,9 +24,7 @@ MAX_TOUCHDOWN_MPS = 0.3
 def stack(procs):
     st = Stack(procs, "rest")
     st.start_bridge()
-    # a realtime bridge on a shared 2-core test box can be starved past the robot default of
-    # 100 ms; a dead bridge is still seen at once through its liveliness token
-    st.start_daemon("--set", "daemon.bridge_timeout_ms=400")
+    st.start_daemon(*SLACK_TIMEOUT)
     st.wait_connected()
     yield st
     st.close()
@@ -46,6 +44,11 @@ def ctl(stack, *args):
     r = run_cli("ctl", "--robot", stack.robot, "--connect", stack.d_ep, *args)
     assert r.returncode == 0, r.stderr
     return r
+
+
+def falls(stack) -> list[str]:
+    """The daemon's own words on why it called a fall."""
+    return [line for line in tail(stack.daemon).splitlines() if "fall:" in line]
 
 
 def sim_time(stack) -> float:
@@ -99,9 +102,10 @@ def test_rest_lies_down_prone_and_start_gets_up_and_crawls(stack):
     x0 = obs.sensors[n1 - 1][1].pose[:2].copy()
     stack.wait_mode("crawling", timeout=CFG.daemon.getup_s * 3 + 10)
     t_up = sim_time(stack) - obs.sensors[n1][1].sim_time
-    wait_sim(stack, UP_S - t_up, "the rest of the 20 s after `start`")
+    assert t_up <= CFG.daemon.getup_s + 3 * CFG.imu.calibrate_s + 1.0  # robot time
+    wait_sim(stack, UP_S, f"{UP_S:g} s of crawling after the get-up")
     st = obs.status()
-    assert (st["mode"], st["fault"]) == ("crawling", ""), st
+    assert (st["mode"], st["fault"]) == ("crawling", ""), (st, falls(stack))
     moved = float(np.linalg.norm(obs.sensors[-1][1].pose[:2] - x0))
     print(f"start: crawling {t_up:.1f} s after `start`, {moved:.2f} m in "
           f"{obs.sensors[-1][1].sim_time - obs.sensors[n1][1].sim_time:.1f} s")
