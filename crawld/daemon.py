@@ -66,6 +66,7 @@ class Daemon:
         self.cmd_seq = 0
         self._robot_t: float | None = None  # robot time of the sample last ticked on
         self._last = None  # (targets, stiffness) of the last update
+        self._ticked_at = 0.0  # monotonic s of the last realtime tick's wake
         self._compute_ns = 0
         self._mode_seen, self.mode_since = self.ctl.mode, time.monotonic()
         self.stop = threading.Event()
@@ -258,17 +259,25 @@ class Daemon:
                     self.ticker.tick()
             else:
                 self.ticker.wait()
-                s = self._fresh_sensor(timeout)
+                now = time.monotonic()
+                s = self._fresh_sensor(timeout, now - self._ticked_at if self._ticked_at else 0.0)
+                self._ticked_at = now
             self.tick(s)
 
-    def _fresh_sensor(self, timeout: float) -> protocol.Sensor | None:
-        """The last sample, or None once it is older than timeout. A stale one may be our own
-        stall (GC, a starved CPU: this thread ran first and the subscriber's sample is still
-        queued behind the GIL), so it gets one period to arrive before the bridge is lost."""
+    def _fresh_sensor(self, timeout: float, since_tick: float) -> protocol.Sensor | None:
+        """The last sample, or None once it is older than timeout. A stale one after a gap in
+        our own ticking is our stall (SIGSTOP, a GC pause, a starved CPU), not the bridge's: the
+        bridge's samples of that time are still queued behind us, so they get as long as the gap
+        (one period at least) to arrive before the bridge is called lost."""
+        def fresh() -> bool:
+            return self._sensor is not None and time.monotonic() - self._sensor_at <= timeout
+
         with self._cond:
-            if self._sensor is not None and time.monotonic() - self._sensor_at > timeout:
-                self._cond.wait(self.period)
-                if self._sensor is not None and time.monotonic() - self._sensor_at > timeout:
+            if self._sensor is not None and not fresh():
+                # (a liveliness loss meanwhile sets it None: that ends the wait at once)
+                self._cond.wait_for(lambda: self._sensor is None or fresh(),
+                                    max(self.period, since_tick - self.period))
+                if not fresh():
                     self._sensor = None
             return self._sensor
 

@@ -96,9 +96,9 @@ class Stack:
         self.bridge = self.daemon = None
         self.obs = Observer(robot, [self.d_ep, self.b_ep])
 
-    def start_bridge(self):
+    def start_bridge(self, *extra: str):
         self.bridge = drained(self.procs("bridge", "sim", "--realtime", "--robot", self.robot,
-                                         "--listen", self.b_ep, "--connect", self.d_ep))
+                                         "--listen", self.b_ep, "--connect", self.d_ep, *extra))
         return self.bridge
 
     def start_daemon(self, *extra: str):

@@ -22,7 +22,7 @@ def stack(procs):
 @pytest.mark.slow
 def test_bridge_sigkilled_mid_crawl_ten_times_loss_reported_within_200_ms_daemon_crawls_again(stack):
     obs = stack.obs
-    daemon = stack.start_daemon()
+    daemon = stack.start_daemon(*SLACK_TIMEOUT)  # the loss is seen through the liveliness token
     loss, token = [], []
     for i in range(KILLS + 1):
         stack.start_bridge()
@@ -48,7 +48,9 @@ def test_bridge_sigkilled_mid_crawl_ten_times_loss_reported_within_200_ms_daemon
 @pytest.mark.slow
 def test_daemon_sigkilled_mid_crawl_ten_times_bridge_holds_the_last_targets_within_200_ms(stack):
     obs = stack.obs
-    bridge = stack.start_bridge()
+    # the hold is what is measured: it must outlast a new daemon's start-up on a loaded box
+    # (past relax_after_s the bridge relaxes the robot, as it should, and it sinks to the floor)
+    bridge = stack.start_bridge("--set", "bridge.relax_after_s=60")
     hold = []
     for i in range(KILLS):
         started = time.monotonic_ns()

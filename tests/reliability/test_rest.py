@@ -14,7 +14,7 @@ from ..conftest import run_cli, wait_for
 from . import CFG, SLACK_TIMEOUT, Stack, tail
 
 CRAWL_S = 10.0
-UP_S = 10.0  # from `start` lying prone: back up, then at least MIN_UP_M in this much crawling
+UP_S = 20.0  # from `start` lying prone: back up and crawling at least MIN_UP_M in this long
 MIN_UP_M = 0.5
 MAX_LATERAL_DEG = 15.0  # the torso's left-right axis never tilts more: it does not roll onto a side
 MAX_TOUCHDOWN_MPS = 0.3
@@ -97,13 +97,13 @@ def test_rest_lies_down_prone_and_start_gets_up_and_crawls(stack):
     assert touchdown <= MAX_TOUCHDOWN_MPS
     assert prone_pitch > CFG.safety.max_pitch_deg  # lying on the belly
 
-    n1 = len(obs.sensors)
     ctl(stack, "start")
+    n1 = len(obs.sensors)  # the daemon has taken `start` (ctl has its answer): time runs from here
     x0 = obs.sensors[n1 - 1][1].pose[:2].copy()
     stack.wait_mode("crawling", timeout=CFG.daemon.getup_s * 3 + 10)
     t_up = sim_time(stack) - obs.sensors[n1][1].sim_time
-    assert t_up <= CFG.daemon.getup_s + 3 * CFG.imu.calibrate_s + 1.0  # robot time
-    wait_sim(stack, UP_S, f"{UP_S:g} s of crawling after the get-up")
+    assert t_up <= CFG.daemon.getup_s + 3 * CFG.imu.calibrate_s  # robot time
+    wait_sim(stack, UP_S - t_up, f"the rest of the {UP_S:g} s after `start`")
     st = obs.status()
     assert (st["mode"], st["fault"]) == ("crawling", ""), (st, falls(stack))
     moved = float(np.linalg.norm(obs.sensors[-1][1].pose[:2] - x0))
