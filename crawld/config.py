@@ -89,6 +89,12 @@ class TurnConfig(_Section):
     max_rate_dps: float | list[tuple[float, float]] = Field(
         [(0.3, 0.3), (0.5, 2.0), (1.3, 2.0), (1.6, 1.5)], description="°/s at |turn| = 1 by speed")
     kp: float = Field(0.35, ge=0, le=10, description="effort per ° of heading error")
+    # the feedback gains kp, ki times this, by speed: [[speed, factor], ...] interpolated, or one
+    # number (every speed); the set-point feed-forward kff is not scaled
+    # (speed 1.6 lurches: its cycle-mean heading jumps ±5° cycle to cycle, and the full gains
+    # chase that; 0.6 there halves the tracking misses, docs/gait.md)
+    gain_by_speed: float | list[tuple[float, float]] = Field(
+        [(1.3, 1.0), (1.6, 0.6)], description="factor on kp and ki by speed")
     ki: float = Field(0.1, ge=0, le=10, description="effort per °·s of heading error")
     kff: float = Field(0.3, ge=0, le=10, description="effort per °/s of set-point")
     lead_deg: float = Field(10.0, gt=0, le=90, description="the reference leads the heading by "
@@ -102,16 +108,18 @@ class TurnConfig(_Section):
     stride_min_speed: float = Field(0.45, ge=0, le=10, description="no stride steering below")
 
     @model_validator(mode="after")
-    def _curve(self):
-        pts = self.max_rate_dps
-        if isinstance(pts, list):
-            if not pts or any(not (math.isfinite(s) and math.isfinite(r) and r >= 0)
-                              for s, r in pts):
-                raise ValueError("max_rate_dps: expected [[speed, °/s >= 0], ...], non-empty")
-            if any(b[0] <= a[0] for a, b in zip(pts, pts[1:])):
-                raise ValueError("max_rate_dps: speeds must increase")
-        elif not (math.isfinite(pts) and 0 <= pts <= 90):
-            raise ValueError("max_rate_dps: expected 0..90 °/s or [[speed, °/s], ...]")
+    def _curves(self):
+        for name, unit, top in (("max_rate_dps", "°/s", 90.0), ("gain_by_speed", "factor", 10.0)):
+            pts = getattr(self, name)
+            if isinstance(pts, list):
+                if not pts or any(not (math.isfinite(s) and math.isfinite(r) and 0 <= r <= top)
+                                  for s, r in pts):
+                    raise ValueError(f"{name}: expected [[speed, {unit} in 0..{top:g}], ...], "
+                                     "non-empty")
+                if any(b[0] <= a[0] for a, b in zip(pts, pts[1:])):
+                    raise ValueError(f"{name}: speeds must increase")
+            elif not (math.isfinite(pts) and 0 <= pts <= top):
+                raise ValueError(f"{name}: expected 0..{top:g} {unit} or [[speed, {unit}], ...]")
         return self
 
 

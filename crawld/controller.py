@@ -390,7 +390,7 @@ class Controller:
         if crawling and steady:
             st.u_max = (turning.effort_max(cfg.turn) if self.speed >= cfg.turn.stride_min_speed
                         else 1.0)  # what the allocation can use at this speed
-            est = self.estimator
+            est, st.speed = self.estimator, self.speed
             st.update(rate, math.degrees(est.heading_mean), est.window_s, dt)
         else:  # not steering: keep the effort, start from the heading it has when steady
             st.retarget()

@@ -33,10 +33,29 @@ def max_rate_dps(cfg: TurnConfig, speed: float) -> float:
     return float(np.interp(speed, *rate_curve(cfg)))
 
 
+class Curve:
+    """A by-speed config value (one number, or [[speed, value], ...] interpolated, the ends
+    held) looked up in plain floats: np.interp costs ~4 µs, and it is asked every tick."""
+
+    def __init__(self, pts):
+        pts = pts if isinstance(pts, list) else [(0.0, float(pts))]
+        self.s, self.v = [float(a) for a, _ in pts], [float(b) for _, b in pts]
+
+    def __call__(self, speed: float) -> float:
+        s, v = self.s, self.v
+        i = bisect.bisect_right(s, speed)
+        if i == 0 or i == len(s):
+            return v[0] if i == 0 else v[-1]
+        u = (speed - s[i - 1]) / (s[i] - s[i - 1])
+        return v[i - 1] + u * (v[i] - v[i - 1])
+
+
 class Steering:
     def __init__(self, cfg: TurnConfig):
         self.cfg = cfg
-        self._curve = tuple(a.tolist() for a in rate_curve(cfg))  # once: asked every tick
+        self.max_rate = Curve(cfg.max_rate_dps)  # max_rate_dps(cfg, speed), per tick
+        self._gain = Curve(cfg.gain_by_speed)
+        self.speed = 1.0  # the speed multiplier the loop steers at (its gains follow it)
         self.u_max = effort_max(cfg)
         self.ref = 0.0  # reference heading, ° (the estimator's frame)
         self.integral = 0.0  # ° s
@@ -46,15 +65,6 @@ class Steering:
         self.error = 0.0  # °
         self._retarget = True
         self.hold: float | None = None  # ° held at turn 0 (the heading at the command)
-
-    def max_rate(self, speed: float) -> float:
-        """max_rate_dps(cfg, speed) in plain floats (np.interp costs ~4 µs a tick)."""
-        s, r = self._curve
-        i = bisect.bisect_right(s, speed)
-        if i == 0 or i == len(s):
-            return r[0] if i == 0 else r[-1]
-        u = (speed - s[i - 1]) / (s[i] - s[i - 1])
-        return r[i - 1] + u * (r[i] - r[i - 1])
 
     def command(self, hold_deg: float | None) -> None:
         """A new turn command: hold_deg (the heading then) for turn 0, None to track a rate."""
@@ -79,12 +89,13 @@ class Steering:
             self.ref = min(max(self.ref, heading_mean_deg + lag - cfg.lead_deg),
                            heading_mean_deg + lag + cfg.lead_deg)
         e = self.ref - lag - heading_mean_deg
-        u = cfg.kff * rate_cmd_dps + cfg.kp * e + cfg.ki * self.integral
+        g = self._gain(self.speed)  # gain schedule: the lurching top speeds get a gentler loop
+        u = cfg.kff * rate_cmd_dps + g * (cfg.kp * e + cfg.ki * self.integral)
         sat = abs(u) >= self.u_max
         if not (sat and e * u > 0):  # integrate unless that drives further into saturation
             self.integral += e * dt
             if cfg.ki > 0:
-                cap = 2 * self.u_max / cfg.ki
+                cap = 2 * self.u_max / (g * cfg.ki) if g > 0 else 0.0
                 self.integral = min(max(self.integral, -cap), cap)
         self.error, self.saturated = e, sat
         self.u = max(-self.u_max, min(self.u_max, u))

@@ -185,3 +185,28 @@ def test_a_late_sample_integrates_the_robot_time_it_stands_for():
     assert math.degrees(late.heading) == pytest.approx(30.0, rel=1e-9)
     assert late.heading == pytest.approx(every.heading, rel=1e-12)
     assert late.heading_mean == pytest.approx(every.heading_mean, rel=1e-12)
+
+
+def test_gain_schedule_scales_the_heading_feedback_by_speed_not_the_feed_forward():
+    cfg = TurnConfig(gain_by_speed=[(1.3, 1.0), (1.6, 0.6)], ki=0.0)
+    efforts = {}
+    for speed in (1.0, 1.45, 1.6, 2.0):
+        st = steering.Steering(cfg)
+        st.speed = speed
+        st.command(0.0)  # hold heading 0
+        efforts[speed] = st.update(0.0, -2.0, 1.0, DT)  # 2° right of it: steer left
+    assert efforts[1.0] == pytest.approx(cfg.kp * 2.0)
+    assert efforts[1.45] == pytest.approx(0.8 * cfg.kp * 2.0)
+    assert efforts[1.6] == efforts[2.0] == pytest.approx(0.6 * cfg.kp * 2.0)
+    st = steering.Steering(cfg)
+    st.speed = 1.6
+    st.command(None)
+    # 1 °/s: the feed-forward in full, the reference's first step (1 °/s × DT) at 0.6
+    assert st.update(1.0, 0.0, 1.0, DT) == pytest.approx(cfg.kff * 1.0 + 0.6 * cfg.kp * DT)
+
+
+@pytest.mark.parametrize("bad", ["[[1.6, -0.5]]", "[[1.6, 0.6], [1.3, 1.0]]", "11", "[]"])
+def test_a_bad_gain_schedule_is_refused_naming_it(bad):
+    from crawld import config
+    with pytest.raises(config.ConfigError, match="gain_by_speed"):
+        config.load(None, [f"turn.gain_by_speed={bad}"])
