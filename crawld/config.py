@@ -73,6 +73,22 @@ class ExtendedConfig(_Section):
     knee_lift_tau: float = Field(2.47, gt=0, le=100, description="eq 8: τ of the leg Gaussian")
 
 
+class GripConfig(_Section):
+    """Knee lift on demand (crawld.grip): the lift that keeps the crawl up on grippy floors
+    blurs the limit cycle on the others, so it is switched in only when the torso's pitch range
+    per gait cycle says the knee sticks."""
+
+    auto: bool = Field(True, description="switch the knee lift in on a gripping floor")
+    pitch_range_rad: float = Field(0.13, gt=0, le=1.5, description="IMU pitch range within one "
+                                   "gait cycle above which the knee sticks, rad")
+    cycles: int = Field(2, ge=1, le=20, description="that many cycles in a row switch the lift in")
+    lift_roll: float = Field(0.5, ge=0, le=0.5, description="extended.knee_lift_roll then, rad")
+    lift_knee: float = Field(0.25, ge=0, le=0.5, description="extended.knee_lift_knee then, rad")
+    lift_tau: float = Field(3.5, gt=0, le=100, description="extended.knee_lift_tau then")
+    hip_pitch: float = Field(-0.87, ge=-1.53, le=0.48, description="the crawl posture's HipPitch "
+                             "then (thigh vertical), rad")
+
+
 class TurnConfig(_Section):
     """Turning (eq 9) and the closed steering loop (crawld.steering): turn ∈ [−1, 1] is a
     yaw-rate set-point turn × max_rate_dps, tracked from the gyroscope; "open" is the paper's
@@ -291,6 +307,7 @@ class Config(_Section):
     cpg: CpgConfig = CpgConfig()
     feedback: FeedbackConfig = FeedbackConfig()
     extended: ExtendedConfig = ExtendedConfig()
+    grip: GripConfig = GripConfig()
     turn: TurnConfig = TurnConfig()
     imu: ImuConfig = ImuConfig()
     commands: CommandConfig = CommandConfig()

@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 from crawld import gaits, posture, robot, safety, tick, turning
+from crawld.grip import GripMonitor
 from crawld.heading import HeadingEstimator, cycle_period
 from crawld.steering import Steering
 from crawld.commands import CommandError
@@ -33,6 +34,7 @@ LIMP = 0.05  # stiffness at or below which a joint is treated as limp
 HELD_RAD = 1e-4  # a target moving less than this per tick is held (the gyro may learn its bias)
 # The crawl's stiffness, every tick: one read-only array (inside [0, 1] by construction).
 FULL = np.ones(robot.N_JOINTS)
+HIP_PITCH = (robot.NAMES.index("LHipPitch"), robot.NAMES.index("RHipPitch"))
 FULL.flags.writeable = False
 
 
@@ -84,7 +86,10 @@ class Controller:
         self._moving = False  # did the last tick move the joint targets?
         # The crawling tick's compiled map and limits (crawld.tick) and what it writes into.
         # Its parameters are read from cfg.extended here: the config is fixed for our life.
-        self._map = tick.map_params(cfg.extended)
+        self._map = self._map_plain = tick.map_params(cfg.extended)
+        self._posture_plain = self.posture
+        self.grip, self.knee_lift = GripMonitor(cfg.grip), False  # knee lift on demand
+        self._new_cycle = False  # did this tick start a gait cycle (LArm)?
         self._joints = tick.joint_index()
         self._out = tick.Buffers()
         self._x_meas = np.zeros(4)
@@ -97,6 +102,10 @@ class Controller:
             log.info("mode %s → %s (%s)", self.mode, mode, why)
             self.transitions.append((self.mode, mode, why))
         self.mode, self._t_mode = mode, 0.0
+        if mode == "posture":  # a new start: the floor is judged afresh
+            self.grip.reset()
+            if self.knee_lift:
+                self._set_knee_lift(False)
         s = self.last_sensor
         self._from_q = self.q_cmd.copy() if self.q_cmd is not None else (
             s.q.copy() if s is not None else self.posture.copy())
@@ -343,6 +352,9 @@ class Controller:
         crawld.tick's kernels compute what extended.measured_x, extended.joint_targets and
         safety.limit define (tests/test_tick_kernel.py holds them to it)."""
         cfg = self.cfg
+        if (self.mode == "crawling" and self.grip.update(float(s.imu_angle[1]), self._new_cycle)
+                and not self.knee_lift):
+            self._set_knee_lift(True)
         al, ar, (k_left, k_right) = self._steer(dt)
         if self.speed > 0:
             x_meas = None
@@ -356,12 +368,27 @@ class Controller:
                            k_left, k_right, self.engage, self.q_cmd, max_step, robot.LOWER,
                            robot.UPPER, out)
 
+    def _set_knee_lift(self, on: bool) -> None:
+        """Switch the knee lift (crawld.grip) in, with the thigh posture it needs, or out."""
+        self.knee_lift = on
+        if not on:
+            self._map, self.posture = self._map_plain, self._posture_plain
+            return
+        g = self.cfg.grip
+        self._map = tick.map_params(self.cfg.extended.model_copy(update={
+            "knee_lift_roll": g.lift_roll, "knee_lift_knee": g.lift_knee, "knee_lift_tau": g.lift_tau}))
+        self.posture = self._posture_plain.copy()
+        self.posture[list(HIP_PITCH)] = g.hip_pitch
+        log.warning("the floor grips the knees (torso pitch range %.3f rad per cycle, %d cycles): "
+                    "knee lift in", self.grip.last_range, self.grip.high)
+
     def _cycle(self, dt: float) -> float:
         """The gait cycle, s, as the CPG runs it (LArm's stance onsets: feedback stretches the
         cycle eq 6 alone predicts), eq 6's period until two onsets have been seen."""
         self._t += dt
         y0 = float(self.cpg.y[0])
-        if self._y0 <= 0.0 < y0 and self.speed > 0:
+        self._new_cycle = self._y0 <= 0.0 < y0 and self.speed > 0
+        if self._new_cycle:
             if self._onset is not None:
                 self._period = self._t - self._onset
             self._onset = self._t
@@ -413,4 +440,7 @@ class Controller:
                                  if self.cfg.turn.control == "closed" else None),
             "steering_saturated": bool(self.steering.saturated),
             "steering_effort": round(self.steering.u, 3),
+            "knee_lift": self.knee_lift,
+            "pitch_range_rad": (None if self.grip.last_range is None
+                                else round(self.grip.last_range, 4)),
         }

@@ -128,6 +128,7 @@ def run_sim(args, cfg: Config) -> dict:
     st = d.ctl.snapshot()
     out["yaw_rate_cmd_dps"] = st["yaw_rate_cmd_dps"]
     out["heading_estimate_deg"] = st["heading_deg"]
+    out["knee_lift"] = st["knee_lift"]  # switched in on a gripping floor (crawld.grip)
     if args.vx is not None:
         out["speed_cmd_mps"] = args.vx
     out["realtime_factor"] = round(out["sim_seconds"] / wall, 3) if wall > 0 else None
