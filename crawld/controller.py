@@ -88,6 +88,11 @@ class Controller:
         # Its parameters are read from cfg.extended here: the config is fixed for our life.
         self._map = self._map_plain = tick.map_params(cfg.extended)
         self._posture_plain = self.posture
+        g = cfg.grip  # the lifted map and posture, built once: switching in costs nothing
+        self._map_lift = tick.map_params(cfg.extended.model_copy(update={
+            "knee_lift_roll": g.lift_roll, "knee_lift_knee": g.lift_knee, "knee_lift_tau": g.lift_tau}))
+        self._posture_lift = self.posture.copy()
+        self._posture_lift[list(HIP_PITCH)] = g.hip_pitch
         self.grip, self.knee_lift = GripMonitor(cfg.grip), False  # knee lift on demand
         self._new_cycle = False  # did this tick start a gait cycle (LArm)?
         self._joints = tick.joint_index()
@@ -374,11 +379,7 @@ class Controller:
         if not on:
             self._map, self.posture = self._map_plain, self._posture_plain
             return
-        g = self.cfg.grip
-        self._map = tick.map_params(self.cfg.extended.model_copy(update={
-            "knee_lift_roll": g.lift_roll, "knee_lift_knee": g.lift_knee, "knee_lift_tau": g.lift_tau}))
-        self.posture = self._posture_plain.copy()
-        self.posture[list(HIP_PITCH)] = g.hip_pitch
+        self._map, self.posture = self._map_lift, self._posture_lift
         log.warning("the floor grips the knees (torso pitch range %.3f rad per cycle, %d cycles): "
                     "knee lift in", self.grip.last_range, self.grip.high)
 

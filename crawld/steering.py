@@ -13,24 +13,8 @@ from __future__ import annotations
 
 import bisect
 
-import numpy as np
-
 from crawld.config import TurnConfig
 from crawld.turning import effort_max
-
-
-def rate_curve(cfg: TurnConfig) -> tuple[np.ndarray, np.ndarray]:
-    """turn.max_rate_dps as (speeds, °/s) arrays (a single number: one point, every speed)."""
-    pts = cfg.max_rate_dps
-    if not isinstance(pts, list):
-        return np.array([0.0]), np.array([float(pts)])
-    s, r = zip(*pts)
-    return np.array(s, dtype=float), np.array(r, dtype=float)
-
-
-def max_rate_dps(cfg: TurnConfig, speed: float) -> float:
-    """°/s at |turn| = 1 at this speed multiplier (the documented curve, interpolated)."""
-    return float(np.interp(speed, *rate_curve(cfg)))
 
 
 class Curve:
@@ -48,6 +32,11 @@ class Curve:
             return v[0] if i == 0 else v[-1]
         u = (speed - s[i - 1]) / (s[i] - s[i - 1])
         return v[i - 1] + u * (v[i] - v[i - 1])
+
+
+def max_rate_dps(cfg: TurnConfig, speed: float) -> float:
+    """°/s at |turn| = 1 at this speed multiplier (the documented curve, interpolated)."""
+    return Curve(cfg.max_rate_dps)(speed)
 
 
 class Steering:
