@@ -65,6 +65,11 @@ GETUP: tuple[Keyframe, ...] = (
     ("arms forward, folded", {"ShoulderPitch": 0.54, "ShoulderRoll": 0.79, "ElbowYaw": 1.33,
                               "ElbowRoll": -1.29, "HipYawPitch": -1.145, "HipRoll": -0.03,
                               "HipPitch": -1.32, "KneePitch": 2.11, "AnklePitch": 0.92}, 2.0),
+    # out to the side before they swing forward: swept forward from beside the belly the hand
+    # drags on the floor and can stick there (a third of the get-ups ended at 78° pitch)
+    ("arms out to the sides", {"ShoulderPitch": 0.9, "ShoulderRoll": 1.3265, "ElbowYaw": 1.33,
+                               "ElbowRoll": -0.3, "HipYawPitch": -1.145, "HipRoll": -0.03,
+                               "HipPitch": -1.32, "KneePitch": 2.11, "AnklePitch": 0.92}, 1.0),
     ("hands out and forward", {"ShoulderPitch": -1.42, "ShoulderRoll": 1.3265, "ElbowYaw": 0.33,
                                "ElbowRoll": -0.1, "HipYawPitch": -0.49, "HipRoll": 0.29,
                                "HipPitch": -1.34, "KneePitch": 2.11, "AnklePitch": 0.8}, 2.0),

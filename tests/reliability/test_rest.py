@@ -100,7 +100,10 @@ def test_rest_lies_down_prone_and_start_gets_up_and_crawls(stack):
     ctl(stack, "start")
     n1 = len(obs.sensors)  # the daemon has taken `start` (ctl has its answer): time runs from here
     x0 = obs.sensors[n1 - 1][1].pose[:2].copy()
-    stack.wait_mode("crawling", timeout=CFG.daemon.getup_s * 3 + 10)
+    try:
+        stack.wait_mode("crawling", timeout=CFG.daemon.getup_s * 3 + 10)
+    except AssertionError as e:
+        raise AssertionError(f"{e}; the daemon said: {falls(stack)}") from None
     t_up = sim_time(stack) - obs.sensors[n1][1].sim_time
     assert t_up <= CFG.daemon.getup_s + 3 * CFG.imu.calibrate_s  # robot time
     wait_sim(stack, UP_S - t_up, f"the rest of the {UP_S:g} s after `start`")
