@@ -1,4 +1,5 @@
-"""`crawld bridge sim`: the PyBullet NAO behind the bridge protocol.
+"""`crawld bridge sim` and `crawld bridge mujoco`: the simulated NAO (PyBullet or MuJoCo, one World
+interface, bridges/world.py) behind the bridge protocol.
 
 realtime: physics paced by the wall clock at the control rate; the latest command is applied
 each period (watchdog: hold, then relax). lockstep: exactly one control period of physics per
@@ -42,7 +43,8 @@ def parse_push(text: str) -> tuple[list[float], float]:
 
 
 class SimBridge:
-    """Runs a SimWorld behind a BridgeServer; all PyBullet calls happen on the run() thread."""
+    """Runs a World (either engine) behind a BridgeServer; all physics calls happen on the run()
+    thread."""
 
     def __init__(self, world, server: BridgeServer, cfg: Config, lockstep: bool):
         self.world, self.server, self.cfg, self.lockstep = world, server, cfg, lockstep
@@ -60,7 +62,7 @@ class SimBridge:
         server.queryable(server.keys["sim_reset"], self._on_reset)
         server.queryable(server.keys["sim_push"], self._on_push)
 
-    # Queries arrive on zenoh threads; PyBullet is driven from run() only.
+    # Queries arrive on zenoh threads; the physics is driven from run() only.
     def _call(self, fn, timeout: float = 5.0):
         done, box = threading.Event(), {}
 
@@ -110,6 +112,7 @@ class SimBridge:
         now, wd = time.monotonic(), self._wd
         return {
             "mode": "lockstep" if self.lockstep else "realtime",
+            "engine": self.world.engine,
             "rate_hz": self.cfg.sim.control_hz,
             "physics_hz": self.cfg.sim.physics_hz,
             "sim_time": self.world.sim_time,
@@ -178,9 +181,19 @@ class SimBridge:
                 deadline += math.floor(-left / self.period) * self.period
 
 
-def main(args, cfg: Config) -> int:
+def make_world(engine: str, cfg: Config, seed: int | None = None, gui: bool = False):
+    """The simulated NAO of either engine, behind the one World interface."""
+    if engine == "mujoco":
+        from bridges.mjworld import MjWorld
+
+        return MjWorld(cfg, seed=seed)
     from bridges.simworld import SimWorld
 
+    return SimWorld(cfg, seed=seed, gui=gui) if gui else SimWorld(cfg, seed=seed)
+
+
+def main(args, cfg: Config) -> int:
+    engine = "mujoco" if args.bridge_kind == "mujoco" else "pybullet"
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     robot = args.robot or cfg.robot.name
     listen = args.listen or cfg.zenoh.bridge_listen
@@ -192,7 +205,7 @@ def main(args, cfg: Config) -> int:
         if not os.environ.get("DISPLAY"):
             log.error("--gui needs a display (DISPLAY is unset); running headless instead")
             args.gui = False
-    world = SimWorld(cfg, seed=seed, gui=args.gui) if args.gui else SimWorld(cfg, seed=seed)
+    world = make_world(engine, cfg, seed, gui=args.gui and engine == "pybullet")
     if not args.lockstep:
         from crawld.rt import realtime_setup
 
@@ -208,10 +221,10 @@ def main(args, cfg: Config) -> int:
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
-    log.info("sim bridge for %s: %s, listen %s, connect %s", robot,
+    log.info("sim bridge (%s) for %s: %s, listen %s, connect %s", engine, robot,
              "lockstep" if args.lockstep else "realtime", listen, connect)
-    print(f"bridge sim ready robot={robot} mode={'lockstep' if args.lockstep else 'realtime'}",
-          flush=True)
+    print(f"bridge sim ready robot={robot} mode={'lockstep' if args.lockstep else 'realtime'} "
+          f"engine={engine}", flush=True)
     try:
         bridge.run(stop)
     finally:

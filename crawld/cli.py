@@ -15,6 +15,7 @@ TARGETS = {
     "sim": "crawld.simrun:main",
     "run": "crawld.daemon:main",
     "bridge.sim": "bridges.sim:main",
+    "bridge.mujoco": "bridges.sim:main",
     "bridge.naoqi": "bridges.naoqi:main",
     "ctl": "crawld.ctl:main",
     "cpg": "crawld.cpgtool:main",
@@ -27,6 +28,8 @@ TARGETS = {
     "bench.soak": "crawld.benches.soak:main",
     "bench.tick": "crawld.benches.tick:main",
 }
+
+ENGINES = ("pybullet", "mujoco")
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -46,8 +49,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="crawld", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("sim", help="PyBullet NAO + daemon in one command (the main job)")
+    p = sub.add_parser("sim", help="simulated NAO + daemon in one command (the main job)")
     _common(p)
+    p.add_argument("--engine", choices=ENGINES, default="pybullet", help="physics engine")
     p.add_argument("--seconds", type=float, default=20.0)
     p.add_argument("--speed", type=float)
     p.add_argument("--turn", type=float)
@@ -68,14 +72,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bridge", help="robot-side bridge process")
     bsub = p.add_subparsers(dest="bridge_kind", required=True)
-    b = bsub.add_parser("sim", help="PyBullet NAO")
-    _common(b)
-    _endpoints(b)
-    mode = b.add_mutually_exclusive_group()
-    mode.add_argument("--realtime", action="store_true", help="wall-clock paced (default)")
-    mode.add_argument("--lockstep", action="store_true", help="one period per command")
-    b.add_argument("--gui", action="store_true", help="PyBullet GUI (needs a display)")
-    b.add_argument("--seed", type=int)
+    for kind, what in (("sim", "PyBullet NAO"), ("mujoco", "MuJoCo NAO (same protocol)")):
+        b = bsub.add_parser(kind, help=what)
+        _common(b)
+        _endpoints(b)
+        mode = b.add_mutually_exclusive_group()
+        mode.add_argument("--realtime", action="store_true", help="wall-clock paced (default)")
+        mode.add_argument("--lockstep", action="store_true", help="one period per command")
+        b.add_argument("--gui", action="store_true", help="PyBullet GUI (needs a display)")
+        b.add_argument("--seed", type=int)
     b = bsub.add_parser("naoqi", help="real NAO through libqi")
     _common(b)
     _endpoints(b)
@@ -130,6 +135,9 @@ def build_parser() -> argparse.ArgumentParser:
         b.add_argument("--seconds", type=float)
         b.add_argument("--minutes", type=float)
         b.add_argument("--json", action="store_true")
+        if kind == "sim":
+            b.add_argument("--engine", choices=(*ENGINES, "both"), default="pybullet",
+                           help="both: the two engines side by side in one process")
         if kind == "loop":
             b.add_argument("--rerun", metavar="SPEC",
                            help="also measure the loop with this telemetry against off")

@@ -42,7 +42,8 @@ class Recorder:
 
 def spawn_bridge(args, robot: str, listen: str, connect: str, lockstep: bool,
                  seed: int | None) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "crawld.cli", "bridge", "sim",
+    kind = "mujoco" if getattr(args, "engine", "pybullet") == "mujoco" else "sim"
+    cmd = [sys.executable, "-m", "crawld.cli", "bridge", kind,
            "--lockstep" if lockstep else "--realtime", "--robot", robot,
            "--listen", listen, "--connect", connect]
     if args.config:
@@ -134,6 +135,7 @@ def run_sim(args, cfg: Config) -> dict:
     out["realtime_factor"] = round(out["sim_seconds"] / wall, 3) if wall > 0 else None
     out["loop"] = d.ticker.summary()
     out["seed"] = seed
+    out["engine"] = getattr(args, "engine", "pybullet")
     return out
 
 
@@ -146,7 +148,7 @@ def main(args, cfg: Config) -> int:
         return 1
     lags = res["phase_lags_deg"]
     print(f"simulated {res['sim_seconds']:.1f} s at {res['realtime_factor']}x real time "
-          f"(seed {res['seed']})")
+          f"(seed {res['seed']}, {res['engine']})")
     print(f"distance {res['distance_m']:+.3f} m, lateral {res['lateral_m']:+.3f} m, "
           f"heading {res['heading_change_deg']:+.1f}°, speed {res['speed_mps']:.3f} m/s "
           f"(steady {res['steady_speed_mps']:.3f}), max roll {res['max_roll_deg']:.1f}°, "

@@ -1,5 +1,6 @@
-"""`crawld bridge sim` as a real process behind the bridge protocol: round trips, garbage that
-moves nothing, the watchdog, reset and push."""
+"""`crawld bridge sim` (PyBullet) and `crawld bridge mujoco` as real processes behind the one bridge
+protocol: round trips, garbage that moves nothing, the watchdog, reset and push; every test runs
+against both engines."""
 
 import json
 
@@ -46,10 +47,10 @@ class Peer:
         self.s.close()
 
 
-@pytest.fixture
-def bridge(procs):
+@pytest.fixture(params=["sim", "mujoco"], ids=["pybullet", "mujoco"])
+def bridge(procs, request):
     ep = endpoint()
-    p = procs("bridge", "sim", "--realtime", "--robot", ROBOT, "--listen", ep,
+    p = procs("bridge", request.param, "--realtime", "--robot", ROBOT, "--listen", ep,
               "--set", "bridge.relax_after_s=0.5", "--set", "bridge.relax_ramp_s=0.5")
     peer = Peer(ep)
     wait_for(lambda: len(peer.samples) > 5, timeout=60, what="sensor samples")
@@ -58,7 +59,7 @@ def bridge(procs):
 
 
 def test_commands_move_the_joints_and_sensors_report_them(bridge):
-    _, peer = bridge
+    p, peer = bridge
     q = posture.crawl().copy()
     i = robot.INDEX["HeadYaw"]
     q[i] = 0.5
@@ -69,6 +70,7 @@ def test_commands_move_the_joints_and_sensors_report_them(bridge):
     assert s.pose_valid and s.sim_time > 0
     ok, st = peer.query(KEYS["status"])
     assert ok and st["backend"] == "sim" and st["commands_received"] > 0
+    assert st["engine"] == ("mujoco" if "mujoco" in p.args else "pybullet")
 
 
 @settings(max_examples=10_000, deadline=None, suppress_health_check=list(HealthCheck),

@@ -1,11 +1,13 @@
-"""Commands into the PyBullet NAO: stiffness, limits, the shared hip motor, pushes, determinism."""
+"""Commands into the simulated NAO, in both engines (PyBullet, MuJoCo) through the one World
+interface: stiffness, limits, the shared hip motor, pushes, determinism, bad input."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from bridges.simworld import SimWorld, crawl_posture_vector
+from bridges.sim import make_world
+from bridges.world import World, crawl_posture_vector
 from crawld import robot
 from crawld.config import Config
 
@@ -13,14 +15,17 @@ ONE = np.ones(robot.N_JOINTS)
 I = robot.INDEX
 
 
-@pytest.fixture(scope="module")
-def world():
-    w = SimWorld(Config(), seed=0)
+ENGINES = pytest.mark.parametrize("engine", ["pybullet", "mujoco"])
+
+
+@pytest.fixture(scope="module", params=["pybullet", "mujoco"])
+def world(request):
+    w = make_world(request.param, Config(), seed=0)
     yield w
     w.close()
 
 
-def _hold(w: SimWorld, q, stiffness, seconds: float, speed_limit=None):
+def _hold(w: World, q, stiffness, seconds: float, speed_limit=None):
     for _ in range(round(seconds * 100)):
         w.apply(q, stiffness, speed_limit)
         w.step(0.01)
@@ -84,7 +89,7 @@ def test_push_moves_the_torso_in_the_direction_of_the_force(world):
     assert moved[1] > 0.01 and abs(moved[1]) > abs(moved[0])
 
 
-def _run(w: SimWorld) -> list[np.ndarray]:
+def _run(w: World) -> list[np.ndarray]:
     """A command sequence with a sinusoid, a push and stiffness changes; all sensor fields."""
     out, base = [], crawl_posture_vector()
     for k in range(150):
@@ -102,8 +107,9 @@ def _run(w: SimWorld) -> list[np.ndarray]:
     return out
 
 
-def test_same_seed_and_commands_give_bit_identical_sensors_also_after_reset():
-    a, b = SimWorld(Config(), seed=7), SimWorld(Config(), seed=7)
+@ENGINES
+def test_same_seed_and_commands_give_bit_identical_sensors_also_after_reset(engine):
+    a, b = make_world(engine, Config(), seed=7), make_world(engine, Config(), seed=7)
     try:
         first, second = _run(a), _run(b)
         a.reset()

@@ -1,4 +1,5 @@
-"""The PyBullet NAO at rest in the crawl posture: stance, IMU in the torso frame, contacts."""
+"""The simulated NAO at rest in the crawl posture: stance (both engines), IMU in the torso frame,
+contacts."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import numpy as np
 import pybullet as p
 import pytest
 
+from bridges.sim import make_world
 from bridges.simworld import SimWorld, crawl_posture_vector
 from crawld import robot
 from crawld.config import Config
@@ -40,8 +42,9 @@ def test_crawl_posture_vector_mirrors_the_left_side_through_the_robot_table():
 
 
 @pytest.mark.slow
-def test_crawl_posture_holds_for_10_s_on_hands_and_knees_only():
-    w = SimWorld(Config(), seed=1)
+@pytest.mark.parametrize("engine", ["pybullet", "mujoco"])
+def test_crawl_posture_holds_for_10_s_on_hands_and_knees_only(engine):
+    w = make_world(engine, Config(), seed=1)
     try:
         start, _ = w.torso_pose()
         q, one = crawl_posture_vector(), np.ones(robot.N_JOINTS)

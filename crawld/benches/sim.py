@@ -1,10 +1,12 @@
-"""`crawld bench sim`: lockstep real-time factor of the PyBullet NAO (bridges.simworld).
+"""`crawld bench sim [--engine pybullet|mujoco|both]`: lockstep real-time factor of the simulated
+NAO (bridges.simworld on PyBullet, bridges.mjworld on MuJoCo; both: one after the other in this
+process, and the ratio).
 
 The measured run is what the lockstep bridge does per control period: apply a command, step
 one period of physics, read the sensors. The command is an open-loop crawl (sinusoidal
 shoulders and hips, elbow lift in swing) at 100 Hz, so the contacts are those of real use.
 The baseline, in the same run, is a second world with the same seed fed the same commands
-and stepped with bare p.stepSimulation calls timed alone: the world is deterministic, so that
+and stepped with bare engine steps (World.physics) timed alone: the world is deterministic, so that
 is exactly the physics of the measured run without any of our per-period Python work.
 """
 
@@ -17,13 +19,15 @@ import os
 import time
 
 import numpy as np
-import pybullet as p
 
-from bridges.simworld import SimWorld, crawl_posture_vector
+from bridges.sim import make_world
+from bridges.world import World, crawl_posture_vector
 from crawld import robot
 from crawld.config import Config
 
-TARGET = 20.0  # DESIGN.md: PyBullet NAO lockstep ≥ 20× real time
+TARGET = {"pybullet": 20.0, "mujoco": 50.0}  # DESIGN.md; issue 15 for MuJoCo
+LIMIT = {"pybullet": "PyBullet stepSimulation (24 joint-motor rows + contacts per step)",
+         "mujoco": "MuJoCo mj_step (24 position servos + contacts per step)"}
 # Open-loop crawl (crawl-findings.md amplitudes), so the contacts are those of real use:
 # limb phases, stride frequency, ShoulderPitch/HipPitch rad per unit x, elbow lift in swing.
 PHASES = {"LArm": 0.0, "RArm": math.pi, "LLeg": math.pi, "RLeg": 0.0}
@@ -49,12 +53,12 @@ def open_loop_crawl(periods: int, period: float, elbow_lift: float = L_ELB) -> n
     return robot.clip_to_limits(out)
 
 
-def _interleaved(measured: SimWorld, replay: SimWorld, commands: np.ndarray, period: float) -> dict:
+def _interleaved(measured: World, replay: World, commands: np.ndarray, period: float) -> dict:
     """Per period: the measured world does apply + step + sensors, the replay world (same seed,
-    so the same physics) does apply + bare stepSimulation, timed alone. Interleaving them
+    so the same physics) does apply + bare engine steps, timed alone. Interleaving them
     exposes both to the same load from other processes on the box."""
     one = np.ones(robot.N_JOINTS)
-    c, n = replay.client, round(period * replay.cfg.sim.physics_hz)
+    n = round(period * replay.cfg.sim.physics_hz)
     clock, cpu = time.perf_counter, time.process_time
     keys = ("apply", "step", "sensors", "wall", "cpu", "physics", "physics_cpu")
     spent = dict.fromkeys(keys, 0.0)
@@ -72,8 +76,7 @@ def _interleaved(measured: SimWorld, replay: SimWorld, commands: np.ndarray, per
             replay.apply(q, one)
             replay.drive(period)
             c4, t4 = cpu(), clock()
-            for _ in range(n):
-                p.stepSimulation(physicsClientId=c)
+            replay.physics(n)
             t5, c5 = clock(), cpu()
             spent["apply"] += t1 - t0
             spent["step"] += t2 - t1
@@ -87,21 +90,17 @@ def _interleaved(measured: SimWorld, replay: SimWorld, commands: np.ndarray, per
     return spent
 
 
-def main(args, cfg: Config) -> int:
-    seconds = args.seconds if args.seconds is not None else 20.0
-    if not (0 < seconds <= 3600):
-        print(f"--seconds {seconds}: must be in (0, 3600]")
-        return 1
+def measure(engine: str, cfg: Config, seconds: float) -> dict:
     period = 1.0 / cfg.sim.control_hz
     periods = round(seconds / period)
     commands = open_loop_crawl(periods, period)
-    measured, replay = SimWorld(cfg), SimWorld(cfg)
+    measured, replay = make_world(engine, cfg), make_world(engine, cfg)
     try:
         run = _interleaved(measured, replay, commands, period)
         distance = float(measured.torso_pose()[0][0])
         # the baseline is only the same physics if both worlds ended bit-identical
-        identical = (p.getBasePositionAndOrientation(measured.body, physicsClientId=measured.client)
-                     == p.getBasePositionAndOrientation(replay.body, physicsClientId=replay.client))
+        identical = all(np.array_equal(a, b) for a, b in zip(measured.base_pose(),
+                                                             replay.base_pose()))
     finally:
         measured.close()
         replay.close()
@@ -110,7 +109,6 @@ def main(args, cfg: Config) -> int:
     steps = periods * round(period * cfg.sim.physics_hz)
     physics = run["physics"]
     rtf, cpu_rtf, base_rtf = sim_s / run["wall"], sim_s / run["cpu"], sim_s / physics
-    step_us = 1e6 * physics / steps
     shares = {
         "physics": physics / run["wall"],
         "step_python": max(0.0, run["step"] - physics) / run["wall"],
@@ -118,9 +116,8 @@ def main(args, cfg: Config) -> int:
         "sensors": run["sensors"] / run["wall"],
     }
     shares["loop"] = max(0.0, 1.0 - sum(shares.values()))
-    limit = ("PyBullet stepSimulation (24 joint-motor rows + contacts per step)"
-             if shares["physics"] > 0.5 else "per-period Python work")
-    result = {
+    return {
+        "engine": engine,
         "realtime_factor": round(rtf, 2),
         "baseline_realtime_factor": round(base_rtf, 2),
         "cpu_realtime_factor": round(cpu_rtf, 2),
@@ -130,25 +127,48 @@ def main(args, cfg: Config) -> int:
         "solver_iterations": cfg.sim.solver_iterations,
         "sim_seconds": round(sim_s, 3),
         "wall_seconds": round(run["wall"], 3),
-        "physics_step_us": round(step_us, 1),
+        "physics_step_us": round(1e6 * physics / steps, 1),
         "period_us": round(1e6 * run["wall"] / periods, 1),
         "shares": {k: round(v, 3) for k, v in shares.items()},
-        "limited_by": limit,
-        "target": TARGET,
+        "limited_by": LIMIT[engine] if shares["physics"] > 0.5 else "per-period Python work",
+        "target": TARGET[engine],
         "cpus": os.cpu_count(),
         "torso_x_m": round(distance, 3),
         "replay_identical": identical,
     }
-    print(f"PyBullet NAO lockstep, {sim_s:.1f} s sim at {cfg.sim.physics_hz:g} Hz physics, "
-          f"{cfg.sim.control_hz:g} Hz commands, {cfg.sim.solver_iterations} solver iterations")
-    print(f"  lockstep  apply+step+sensors: {rtf:6.2f}x real time (CPU {cpu_rtf:.2f}x), "
-          f"{result['period_us']:.0f} us per period")
-    print(f"  baseline  same physics, bare stepSimulation: {base_rtf:6.2f}x real time, "
-          f"{step_us:.0f} us per step")
-    print("  time share: " + ", ".join(f"{k} {100 * v:.1f}%" for k, v in shares.items()))
-    if not identical:
+
+
+def _print(r: dict) -> None:
+    name = {"pybullet": "PyBullet", "mujoco": "MuJoCo"}[r["engine"]]
+    print(f"{name} NAO lockstep, {r['sim_seconds']:.1f} s sim at {r['physics_hz']:g} Hz physics, "
+          f"{r['control_hz']:g} Hz commands")
+    print(f"  lockstep  apply+step+sensors: {r['realtime_factor']:6.2f}x real time "
+          f"(CPU {r['cpu_realtime_factor']:.2f}x), {r['period_us']:.0f} us per period")
+    print(f"  baseline  same physics, bare engine steps: {r['baseline_realtime_factor']:6.2f}x "
+          f"real time, {r['physics_step_us']:.0f} us per step")
+    print("  time share: " + ", ".join(f"{k} {100 * v:.1f}%" for k, v in r["shares"].items()))
+    if not r["replay_identical"]:
         print("  warning: the replay world diverged, the baseline is not the same physics")
-    print(f"  limited by {limit}; target {TARGET:g}x: {'met' if rtf >= TARGET else 'not met'}")
+    met = "met" if r["realtime_factor"] >= r["target"] else "not met"
+    print(f"  limited by {r['limited_by']}; target {r['target']:g}x: {met}")
+
+
+def main(args, cfg: Config) -> int:
+    seconds = args.seconds if args.seconds is not None else 20.0
+    if not (0 < seconds <= 3600):
+        print(f"--seconds {seconds}: must be in (0, 3600]")
+        return 1
+    engine = getattr(args, "engine", "pybullet")
+    if engine != "both":
+        result = measure(engine, cfg, seconds)
+        _print(result)
+    else:  # side by side in this process: the ratio is the figure
+        runs = {e: measure(e, cfg, seconds) for e in ("pybullet", "mujoco")}
+        for r in runs.values():
+            _print(r)
+        ratio = runs["mujoco"]["realtime_factor"] / runs["pybullet"]["realtime_factor"]
+        print(f"MuJoCo / PyBullet: {ratio:.2f}x")
+        result = {**runs, "ratio_mujoco_pybullet": round(ratio, 2)}
     if args.json:
         print(json.dumps(result))
     return 0

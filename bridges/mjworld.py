@@ -1,0 +1,153 @@
+"""The MuJoCo NAO world (bridges.world.World on MuJoCo), compiled from the same URDF as PyBullet's
+(crawld/description/nao.urdf: masses, inertias, limits, the primitive collision shapes and knee
+pads) with a free base added, a plane, and one position servo per simulated joint.
+
+What the settings mean here (docs/gait.md, "Two engines"):
+- stiffness: the servo's force range, ± effort × stiffness (0 limp), as PyBullet's motor cap;
+  the servo itself is stiff (full effort at SERVO_ERROR_RAD) and damped, with the motor's
+  reflected inertia as armature, so it tracks like PyBullet's constraint motor.
+- sim.friction: the sliding friction of every robot geom and of the plane (pyramidal cone,
+  condim 3, as PyBullet's pyramid friction).
+- sim.contact_stiffness / contact_damping (N/m, N·s/m): a spring-damper contact carrying a
+  quarter of the robot (one pad of four), as MuJoCo's solref time constant and damping ratio.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from bridges.world import CONTACT_DISTANCE, GRAVITY, World, imu_velocity
+from crawld import robot
+from crawld.config import Config
+
+SERVO_ERROR_RAD = 0.02  # full effort at this position error
+ARMATURE = 0.005  # kg·m², reflected motor inertia per joint
+SERVO_DAMPING_RATIO = 1.0  # of the servo on the armature alone
+# the free base, as URDF: MuJoCo's URDF import makes a floating joint a free joint
+_FREE_BASE = ('<link name="world"/><joint name="base" type="floating"><parent link="world"/>'
+              '<child link="torso"/></joint>\n')
+
+
+def _solref(cfg_sim, pad_mass: float, dt: float) -> list[float]:
+    """(time constant, damping ratio) of a pad of pad_mass on the configured contact spring;
+    the time constant kept at two physics steps or more, as MuJoCo requires for stability."""
+    k, c = cfg_sim.contact_stiffness, cfg_sim.contact_damping
+    return [max(2 * dt, math.sqrt(pad_mass / k)), c / (2 * math.sqrt(k * pad_mass))]
+
+
+class MjWorld(World):
+    engine = "mujoco"
+
+    def __init__(self, cfg: Config, seed: int | None = None, gui: bool = False):
+        super().__init__(cfg, seed)
+        self.model = self.data = None
+        self.reset(seed)
+
+    def close(self) -> None:
+        self.model = self.data = None
+
+    def _spec(self) -> mujoco.MjSpec:
+        urdf = open(robot.urdf_path()).read()
+        i = urdf.index('<link name="torso"')
+        spec = mujoco.MjSpec.from_string(urdf[:i] + _FREE_BASE + urdf[i:])
+        sim, opt = self.cfg.sim, spec.option
+        opt.timestep = self.dt
+        opt.gravity = [0.0, 0.0, -GRAVITY]
+        opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST  # the servo damping, implicit
+        opt.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
+        opt.iterations = max(sim.solver_iterations, 20)
+        mass = sum(b.mass for b in spec.bodies)
+        solref = _solref(sim, mass / 4, self.dt)
+        for g in spec.geoms:
+            g.friction = [sim.friction, 0.005, 0.0001]
+            g.solref = solref
+            g.condim = 3
+            g.contype, g.conaffinity = 1, 0  # the robot touches the floor, not itself (as PyBullet)
+        floor = spec.worldbody.add_geom()
+        floor.name, floor.type = "floor", mujoco.mjtGeom.mjGEOM_PLANE
+        floor.size = [0.0, 0.0, 1.0]  # infinite
+        floor.friction = [sim.friction, 0.005, 0.0001]
+        floor.solref = solref
+        floor.contype, floor.conaffinity = 0, 1
+        names = {j.name for j in spec.joints}
+        self._sim = np.array([i for i, n in enumerate(robot.NAMES) if n in names])
+        for i in self._sim:
+            e = float(robot.EFFORT[i])
+            kp = e / SERVO_ERROR_RAD
+            a = spec.add_actuator()
+            a.name, a.target = robot.NAMES[i], robot.NAMES[i]
+            a.trntype = mujoco.mjtTrn.mjTRN_JOINT
+            a.set_to_position(kp=kp, kv=2 * SERVO_DAMPING_RATIO * math.sqrt(kp * ARMATURE))
+            a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            a.forcerange = [-e, e]
+        for j in spec.joints:
+            if j.name in names:
+                j.armature = ARMATURE
+        return spec
+
+    def _build(self) -> None:
+        m = self.model = self._spec().compile()
+        self.data = mujoco.MjData(m)
+        self.link_names = [m.body(b).name for b in range(1, m.nbody)]  # torso first
+        self._torso = 1
+        self._floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+        self._qadr = np.array([m.jnt_qposadr[m.joint(robot.NAMES[i]).id] for i in self._sim])
+        self._vadr = np.array([m.jnt_dofadr[m.joint(robot.NAMES[i]).id] for i in self._sim])
+        self._effort = robot.EFFORT[self._sim].copy()
+        self._vel6 = np.zeros(6)
+
+    def _place(self, z: float, pitch: float, q0: np.ndarray) -> None:
+        d = self.data
+        d.qpos[:3] = (0.0, 0.0, z)
+        d.qpos[3:7] = (math.cos(pitch / 2), 0.0, math.sin(pitch / 2), 0.0)  # wxyz about y
+        d.qpos[self._qadr] = q0[self._sim]
+        d.qvel[:] = 0.0
+        mujoco.mj_forward(self.model, d)
+
+    def _motors(self, ref: np.ndarray, force: np.ndarray) -> None:
+        self.data.ctrl[:] = ref
+        self.model.actuator_forcerange[:, 0] = -force
+        self.model.actuator_forcerange[:, 1] = force
+
+    def _advance(self, k: int) -> None:
+        m, d = self.model, self.data
+        while k > 0:
+            if self._push_steps > 0:
+                n = min(k, self._push_steps)
+                d.xfrc_applied[self._torso, :3] = self._push_force  # at the torso's CoM
+                mujoco.mj_step(m, d, n)
+                d.xfrc_applied[self._torso, :3] = 0.0
+                self._push_steps -= n
+            else:
+                n = k
+                mujoco.mj_step(m, d, n)
+            k -= n
+
+    def physics(self, n: int) -> None:
+        mujoco.mj_step(self.model, self.data, n)
+
+    def _base_state(self):
+        m, d, b = self.model, self.data, self._torso
+        pos, r = d.xpos[b].copy(), d.xmat[b].reshape(3, 3).copy()
+        w, x, y, z = d.xquat[b]
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, b, self._vel6, 0)
+        w_world, v = self._vel6[:3].copy(), self._vel6[3:]
+        return pos, np.array([x, y, z, w]), r, imu_velocity(pos, r, pos, v, w_world), w_world
+
+    def _joints(self):
+        return self.data.qpos[self._qadr], self.data.qvel[self._vadr]
+
+    def _imu_angle(self) -> np.ndarray:
+        r = self._state[2]  # ZYX Euler angles, as PyBullet's getEulerFromQuaternion
+        return np.array([math.atan2(r[2, 1], r[2, 2]), math.asin(max(-1.0, min(1.0, -r[2, 0]))),
+                         math.atan2(r[1, 0], r[0, 0])])
+
+    def _contacts(self):
+        c, floor = self.data.contact, self._floor  # arrays over the ncon active contacts
+        g1, g2 = c.geom1, c.geom2
+        near = (c.dist <= CONTACT_DISTANCE) & ((g1 == floor) | (g2 == floor))
+        other = np.where(g1 == floor, g2, g1)[near]
+        return (self.model.geom_bodyid[other] - 1).tolist()

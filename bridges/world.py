@@ -1,0 +1,236 @@
+"""The simulated NAO world, engine-independent: NAO H25 V5 on a plane, spawned on hands and knees
+and settled; what the bridge (bridges/sim.py) drives, with one engine underneath (PyBullet in
+bridges/simworld.py, MuJoCo in bridges/mjworld.py).
+
+No zenoh and no clock here: the caller decides when to apply commands and step; the world only
+counts physics steps, so the same seed and command sequence give bit-identical sensors. What is
+the same in both engines lives here, once: validation, the servo reference (NAO's joint speed
+limit), stiffness as motor effort, the spawn pose, the IMU model (accelerometer, gyro bias and
+noise), contact regions and the sensor sample. An engine supplies the physics.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from crawld import kinematics as kin
+from crawld import posture, robot
+from crawld.config import Config
+from crawld.protocol import CONTACT_BITS, Sensor
+
+GRAVITY = 9.81
+CONTACT_DISTANCE = 0.001  # m: a link this close to the ground counts as touching it
+# Accelerometer position in the torso frame (V5 URDF ImuTorsoAccelerometer_frame).
+IMU_OFFSET = np.array([-0.008, 0.00606, 0.027])
+# URDF link → contact region (CONTACT_BITS): lower arm = hand, thigh/shin = knee, ...
+_REGION = {"ForeArm": "Hand", "wrist": "Hand", "Elbow": "Hand", "Thigh": "Knee", "Tibia": "Knee",
+           "ankle": "Foot", "AnklePitch": "Foot", "Neck": "Head", "Head": "Head"}
+L_HYP, R_HYP = robot.INDEX["LHipYawPitch"], robot.INDEX["RHipYawPitch"]
+
+
+def crawl_posture_vector() -> np.ndarray:
+    """The crawl posture the robot is spawned and reset in: the one the CPG oscillates around."""
+    return posture.crawl()
+
+
+def contact_bit(link: str) -> int:
+    """The CONTACT_BITS bit of a URDF link."""
+    side = link[0].upper() if link[0] in "LRlr" and link != "torso" else ""
+    base = link[2:] if link[:2] in ("l_", "r_") else link[1:] if link[0] in "LR" else link
+    region = _REGION.get(base, "Torso")
+    return 1 << CONTACT_BITS.index(side + region if region in ("Hand", "Knee", "Foot") else region)
+
+
+def check_vector(name: str, v, lo: float | None = None, hi: float | None = None) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    if a.shape != (robot.N_JOINTS,):
+        raise ValueError(f"{name}: expected {robot.N_JOINTS} values in Body order, "
+                         f"got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name}: NaN or inf")
+    if lo is not None and (np.any(a < lo) or np.any(a > hi)):
+        raise ValueError(f"{name}: values must lie in {lo}..{hi}")
+    return a
+
+
+def spawn_pose(q0: np.ndarray) -> tuple[float, float]:
+    """(height, pitch) of the torso frame that puts fists and knee pads just on the plane, the
+    torso pitched so that both pairs touch together."""
+    f = kin.joint_frames(q0)
+    knee = [f[s + "KneePitch"][:3, 3] for s in "LR"]  # knee-pad sphere centres, r 0.03
+    fist = [(f[s + "WristYaw"] @ np.array([kin.HandOffsetX, 0, -kin.HandOffsetZ, 1]))[:3]
+            for s in "LR"]
+
+    def heights(pitch: float) -> tuple[float, float]:
+        r = kin.rot_y(pitch)
+        return (min((r @ x)[2] for x in fist) - 0.022, min((r @ x)[2] for x in knee) - 0.03)
+
+    lo, hi = 0.0, math.pi / 2  # fists above the knees when upright, below when prone
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        fz, kz = heights(mid)
+        lo, hi = (mid, hi) if fz > kz else (lo, mid)
+    pitch = 0.5 * (lo + hi)
+    return -min(heights(pitch)) + 0.002, pitch
+
+
+def imu_velocity(pos, r, com, v, w) -> np.ndarray:
+    """World velocity of the accelerometer from the velocity v of point com and the rate w."""
+    lever = np.asarray(pos) + r @ IMU_OFFSET - com
+    return np.asarray(v) + (w[1] * lever[2] - w[2] * lever[1],
+                            w[2] * lever[0] - w[0] * lever[2],
+                            w[0] * lever[1] - w[1] * lever[0])
+
+
+class World:
+    """A simulated NAO. Joint vectors are Body order (robot.NAMES), 26 values; the hands are
+    fixed fists in the model (their value is accepted and echoed, never simulated).
+
+    An engine implements: _build() (a fresh world with the robot loaded; sets self._sim, the
+    Body-order indices it simulates, and self.link_names, torso first), _place(z, pitch, q0),
+    _motors(ref, force) for the simulated joints, _advance(k) physics steps (applying
+    self._push_force to the torso while self._push_steps > 0, counting it down),
+    _base_state() → (position, quaternion xyzw, rotation, accelerometer velocity, rate),
+    _joints() → (q, dq) of the simulated joints, _imu_angle(), _contacts() → link indices;
+    physics(n): n bare engine steps, nothing else (the baseline of `crawld bench sim`)."""
+
+    engine = ""
+
+    def __init__(self, cfg: Config, seed: int | None = None):
+        self.cfg = cfg
+        self.seed = cfg.sim.seed
+        self.dt = 1.0 / cfg.sim.physics_hz
+        self.control_dt = 1.0 / cfg.sim.control_hz
+
+    # -- lifecycle -------------------------------------------------------------------------
+
+    def reset(self, seed: int | None = None) -> None:
+        """Rebuild the world and settle it in the crawl posture (exact: no cached contacts)."""
+        if seed is not None:
+            if not isinstance(seed, int) or seed < 0:
+                raise ValueError(f"seed: {seed!r} must be an integer >= 0")
+            self.seed = seed
+        self._build()
+        self._bits = [contact_bit(name) for name in self.link_names]
+        sim = self.cfg.sim
+        self.steps = 0
+        self._push_force = (0.0, 0.0, 0.0)
+        self._push_steps = 0
+        self._acc = np.array([0.0, 0.0, GRAVITY])
+        self._gyro = np.zeros(3)
+        self._gyro_rng = np.random.default_rng([self.seed, 1])  # its own stream: same physics
+        self._gyro_bias = np.full(3, math.radians(sim.gyro_bias_dps))
+        self._stiffness = np.ones(robot.N_JOINTS)
+        crawl = crawl_posture_vector()
+        jitter = np.random.default_rng(self.seed).uniform(-1, 1, robot.N_JOINTS)
+        q0 = robot.clip_to_limits(crawl + sim.spawn_jitter * jitter)
+        q0[R_HYP] = q0[L_HYP]
+        self._place(*spawn_pose(q0), q0)
+        self._state = self._base_state()
+        self._ref = q0.copy()
+        self.apply(crawl, np.ones(robot.N_JOINTS))
+        self.step(sim.settle_s)
+        self.steps = 0
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # -- commands --------------------------------------------------------------------------
+
+    def apply(self, q_target, stiffness, speed_limit: float | None = None) -> None:
+        """Position targets (clipped to NAO's limits) with motor force = effort × stiffness;
+        stiffness 0 leaves the joint limp. The motors are driven from the next step() on."""
+        q = robot.clip_to_limits(check_vector("q_target", q_target))
+        s = check_vector("stiffness", stiffness, 0.0, 1.0).copy()
+        if speed_limit is not None and not (0 < speed_limit <= 1 and math.isfinite(speed_limit)):
+            raise ValueError(f"speed_limit: {speed_limit} outside (0, 1]")
+        q[R_HYP], s[R_HYP] = q[L_HYP], s[L_HYP]  # one motor drives both HipYawPitch joints
+        self._goal, self._stiffness = q, s
+        self._speed = 1.0 if speed_limit is None else speed_limit
+        self._dirty = True
+
+    def drive(self, seconds: float) -> None:
+        """Send the motor commands for the next `seconds` of physics (step() calls this once
+        per control period): the reference moves toward the target by at most speed_limit ×
+        the joint's max velocity × seconds, as NAO's servos cannot go faster."""
+        if not self._dirty and np.array_equal(self._ref, self._goal):
+            return
+        limit = self._speed * robot.VELOCITY * seconds
+        self._ref = self._ref + np.clip(self._goal - self._ref, -limit, limit)
+        self._dirty = False
+        sim = self._sim
+        self._motors(self._ref[sim], robot.EFFORT[sim] * self._stiffness[sim])
+
+    def push(self, force_xyz, duration: float) -> None:
+        """World-frame force (N) on the torso centre of mass for the next `duration` seconds."""
+        f = np.asarray(force_xyz, dtype=float)
+        if f.shape != (3,) or not np.all(np.isfinite(f)):
+            raise ValueError("force: expected three finite numbers [fx, fy, fz] in newtons")
+        if not (math.isfinite(duration) and 0 <= duration <= 60):
+            raise ValueError(f"duration: {duration} outside 0..60 s")
+        self._push_force = tuple(f.tolist())
+        self._push_steps = round(duration / self.dt)
+
+    def step(self, seconds: float) -> None:
+        """Advance physics by round(seconds · physics_hz) steps."""
+        n = round(seconds / self.dt)
+        if n < 0:
+            raise ValueError(f"seconds: {seconds} must be >= 0")
+        if n == 0:
+            return
+        chunk = max(1, round(self.control_dt / self.dt))  # physics steps per control period
+        for first in range(0, n, chunk):
+            k = min(chunk, n - first)
+            self.drive(k * self.dt)
+            self._advance(k)
+        self.steps += n
+        v0, r0 = self._state[3], self._state[2]
+        self._state = self._base_state()
+        # accelerometer: mean acceleration over the steps, as specific force in the torso frame
+        a = (self._state[3] - v0) / (n * self.dt)
+        a[2] += GRAVITY
+        self._acc = self._state[2].T @ a
+        # gyroscope: the mean body rate over the steps (a real gyro is band-limited: sampling
+        # the instantaneous rate would alias the impacts), plus bias and white noise
+        noise = math.radians(self.cfg.sim.gyro_noise_dps)
+        self._gyro = (kin.rotation_vector(r0.T @ self._state[2]) / (n * self.dt)
+                      + self._gyro_bias + noise * self._gyro_rng.standard_normal(3))
+
+    # -- state -----------------------------------------------------------------------------
+
+    @property
+    def sim_time(self) -> float:
+        return self.steps * self.dt
+
+    def torso_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Torso frame in the world: position xyz, quaternion xyzw (not the inertial frame)."""
+        return self._state[0].copy(), self._state[1].copy()
+
+    def base_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The torso pose read from the engine now (torso_pose is the one of the last step)."""
+        pos, orn = self._base_state()[:2]
+        return np.asarray(pos), np.asarray(orn)
+
+    def contact_links(self) -> set[str]:
+        """Names of the robot links touching the ground."""
+        return {self.link_names[i] for i in self._contacts()}
+
+    def sensors(self) -> Sensor:
+        """One sample. seq, stamp_ns and ack are left 0 for the caller."""
+        q = self._goal.copy()  # the fixed hands echo their target
+        dq = np.zeros(robot.N_JOINTS)
+        q[self._sim], dq[self._sim] = self._joints()
+        pos, orn = self._state[0], self._state[1]
+        contacts = 0
+        for i in self._contacts():
+            contacts |= self._bits[i]
+        return Sensor(
+            seq=0, stamp_ns=0, sim_time=self.sim_time, ack=0, q=q, dq=dq,
+            stiffness=self._stiffness.copy(), imu_angle=self._imu_angle(),
+            gyro=self._gyro.copy(), acc=self._acc.copy(), contacts=contacts,
+            pose=np.concatenate([pos, orn]), pose_valid=True)

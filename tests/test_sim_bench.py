@@ -1,0 +1,19 @@
+"""`crawld bench sim --engine both`: the two engines side by side in one process, each measured
+against its own bare physics on the same commands."""
+
+from .conftest import bench_json
+
+
+def test_bench_sim_measures_both_engines_against_their_own_bare_physics():
+    lines, res = bench_json("sim", "--engine", "both", "--seconds", "2", timeout=300)
+    assert any("MuJoCo / PyBullet" in line for line in lines)
+    for engine in ("pybullet", "mujoco"):
+        r = res[engine]
+        assert r["engine"] == engine and r["sim_seconds"] == 2.0
+        # the baseline replays the same commands: only the same physics if it ended identical
+        assert r["replay_identical"] is True
+        assert 0 < r["realtime_factor"] <= r["baseline_realtime_factor"] * 1.05
+        assert abs(sum(r["shares"].values()) - 1.0) < 0.01
+        assert r["torso_x_m"] > 0.05  # the open-loop crawl went forward in both
+    assert res["ratio_mujoco_pybullet"] == round(
+        res["mujoco"]["realtime_factor"] / res["pybullet"]["realtime_factor"], 2)
