@@ -25,7 +25,7 @@ from crawld.config import Config
 
 SERVO_ERROR_RAD = 0.02  # full effort at this position error
 ARMATURE = 0.005  # kg·m², reflected motor inertia per joint
-SERVO_DAMPING_RATIO = 1.0  # of the servo on the armature alone
+SERVO_DAMPING_RATIO = 3.0  # of the servo on the armature alone (docs/gait.md: 1 wobbles)
 # the free base, as URDF: MuJoCo's URDF import makes a floating joint a free joint
 _FREE_BASE = ('<link name="world"/><joint name="base" type="floating"><parent link="world"/>'
               '<child link="torso"/></joint>\n')
@@ -93,7 +93,7 @@ class MjWorld(World):
         self.data = mujoco.MjData(m)
         self.link_names = [m.body(b).name for b in range(1, m.nbody)]  # torso first
         self._torso = 1
-        self._floor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+        assert mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor") == 0  # see _contacts
         self._qadr = np.array([m.jnt_qposadr[m.joint(robot.NAMES[i]).id] for i in self._sim])
         self._vadr = np.array([m.jnt_dofadr[m.joint(robot.NAMES[i]).id] for i in self._sim])
         self._effort = robot.EFFORT[self._sim].copy()
@@ -146,8 +146,7 @@ class MjWorld(World):
                          math.atan2(r[1, 0], r[0, 0])])
 
     def _contacts(self):
-        c, floor = self.data.contact, self._floor  # arrays over the ncon active contacts
-        g1, g2 = c.geom1, c.geom2
-        near = (c.dist <= CONTACT_DISTANCE) & ((g1 == floor) | (g2 == floor))
-        other = np.where(g1 == floor, g2, g1)[near]
-        return (self.model.geom_bodyid[other] - 1).tolist()
+        # every contact is robot–floor (the robot does not collide with itself), the floor the
+        # lower geom id: the robot's geom is geom[:, 1]
+        c = self.data.contact
+        return (self.model.geom_bodyid[c.geom[:, 1][c.dist <= CONTACT_DISTANCE]] - 1).tolist()

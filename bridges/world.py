@@ -48,9 +48,10 @@ def check_vector(name: str, v, lo: float | None = None, hi: float | None = None)
     if a.shape != (robot.N_JOINTS,):
         raise ValueError(f"{name}: expected {robot.N_JOINTS} values in Body order, "
                          f"got shape {a.shape}")
-    if not np.all(np.isfinite(a)):
+    least, most = float(a.min()), float(a.max())  # NaN propagates through both: two reductions
+    if not (math.isfinite(least) and math.isfinite(most)):
         raise ValueError(f"{name}: NaN or inf")
-    if lo is not None and (np.any(a < lo) or np.any(a > hi)):
+    if lo is not None and (least < lo or most > hi):
         raise ValueError(f"{name}: values must lie in {lo}..{hi}")
     return a
 

@@ -1,4 +1,5 @@
-"""Fast in-process evaluation of the crawl: SimWorld + Controller in one lockstep loop.
+"""Fast in-process evaluation of the crawl: a sim World (either engine) + Controller in one lockstep
+loop.
 
 The same control path as `crawld sim` minus zenoh: each tick the world's sensor sample and the
 controller's command go through the bridge protocol's float32 codec, exactly as on the wire,
@@ -40,15 +41,16 @@ class Run:
 
 
 def run(cfg: Config, seconds: float, seed: int | None = None, speed: float | None = None,
-        turn: float | None = None, gait: str | None = None, world=None) -> Run:
+        turn: float | None = None, gait: str | None = None, world=None,
+        engine: str = "pybullet") -> Run:
     """Lockstep run of `seconds` from the first control tick, commands given on that tick as
-    `crawld sim` does (speed, turn, gait, then start). `world`: a SimWorld to reuse (reset to
-    `seed` here); otherwise one is made and closed."""
-    from bridges.simworld import SimWorld
+    `crawld sim` does (speed, turn, gait, then start). `world`: a World to reuse (reset to
+    `seed` here); otherwise one of `engine` is made and closed."""
+    from bridges.sim import make_world
 
     seed = cfg.sim.seed if seed is None else seed
     own = world is None
-    world = SimWorld(cfg, seed=seed) if own else world
+    world = make_world(engine, cfg, seed) if own else world
     if not own:
         world.reset(seed)
     try:
