@@ -88,17 +88,19 @@ class Observer:
 
 
 class Stack:
-    """A sim bridge and a daemon as separate processes, plus an Observer on both."""
+    """A sim bridge (`bridge_kind` "sim": PyBullet, or "mujoco") and a daemon as separate
+    processes, plus an Observer on both."""
 
-    def __init__(self, procs, robot: str):
-        self.procs, self.robot = procs, robot
+    def __init__(self, procs, robot: str, bridge_kind: str = "sim"):
+        self.procs, self.robot, self.bridge_kind = procs, robot, bridge_kind
         self.d_ep, self.b_ep = endpoint(), endpoint()
         self.bridge = self.daemon = None
         self.obs = Observer(robot, [self.d_ep, self.b_ep])
 
     def start_bridge(self, *extra: str):
-        self.bridge = drained(self.procs("bridge", "sim", "--realtime", "--robot", self.robot,
-                                         "--listen", self.b_ep, "--connect", self.d_ep, *extra))
+        self.bridge = drained(self.procs("bridge", self.bridge_kind, "--realtime", "--robot",
+                                         self.robot, "--listen", self.b_ep, "--connect", self.d_ep,
+                                         *extra))
         return self.bridge
 
     def start_daemon(self, *extra: str):

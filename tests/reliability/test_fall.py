@@ -1,4 +1,4 @@
-"""A sideways push tips the crawling sim robot: the daemon must fault "fallen" at once, hold then
+"""A sideways push tips the crawling sim robot (either engine): the daemon must fault "fallen" at once, hold then
 relax the joints without a command storm, refuse `start` while the robot lies there, and crawl
 again after bridge/sim/reset."""
 
@@ -19,9 +19,9 @@ from . import CFG, Stack, fallen_sample, ms, roll_deg
 PUSH = {"force": [0, 60, 0], "duration": 0.3}
 
 
-@pytest.fixture
-def stack(procs):
-    st = Stack(procs, "fall")
+@pytest.fixture(params=["sim", "mujoco"], ids=["pybullet", "mujoco"])
+def stack(procs, request):
+    st = Stack(procs, "fall", request.param)
     st.start_bridge()
     st.start_daemon()
     st.wait_connected()
