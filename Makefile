@@ -19,7 +19,7 @@ run: $(STAMP)
 	$(BIN)/crawld sim --seconds 30 --rerun save=crawl.rrd
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q --durations=25
 
 bench: $(STAMP)
 	$(BIN)/crawld bench cpg
