@@ -126,6 +126,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", help="comma-separated seeds (default: sim.seed)")
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--out", default="sweep")
+    p.add_argument("--engine", choices=ENGINES, default="pybullet", help="physics engine")
 
     p = sub.add_parser("bench", help="benchmarks (figures for docs/benchmarks.md)")
     bsub = p.add_subparsers(dest="bench_kind", required=True)

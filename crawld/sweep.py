@@ -47,11 +47,12 @@ def parse_list(text: str, name: str, lo: float, hi: float, lo_open: bool = False
     return values
 
 
-def point(cfg: Config, speed: float, turn: float, seconds: float, seed: int | None = None) -> dict:
+def point(cfg: Config, speed: float, turn: float, seconds: float, seed: int | None = None,
+          engine: str = "pybullet") -> dict:
     """One grid point: a lockstep run and its row of COLUMNS."""
     from crawld import evaluate, gaits, phase
 
-    run = evaluate.run(cfg, seconds, seed=seed, speed=speed, turn=turn)
+    run = evaluate.run(cfg, seconds, seed=seed, speed=speed, turn=turn, engine=engine)
     s, t, y = run.summary, run.t, run.y
     half = len(t) // 2
     lags = s["phase_lags_deg"]
@@ -212,7 +213,8 @@ def main(args, cfg: Config) -> int:
         return 1
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    grid = [(cfg, s, t, args.seconds, n) for s in speeds for t in turns for n in seeds]
+    engine = getattr(args, "engine", "pybullet")
+    grid = [(cfg, s, t, args.seconds, n, engine) for s in speeds for t in turns for n in seeds]
     rows = []
     # spawn: workers start clean (no inherited threads or PyBullet state)
     ctx = multiprocessing.get_context("spawn")
