@@ -199,13 +199,16 @@ def main(args, cfg: Config) -> int:
     listen = args.listen or cfg.zenoh.bridge_listen
     connect = args.connect or cfg.zenoh.listen
     seed = args.seed if args.seed is not None else cfg.sim.seed
+    if args.gui and engine == "mujoco":
+        log.error("--gui is PyBullet's window; the MuJoCo bridge runs headless")
+        args.gui = False
     if args.gui:
         import os
 
         if not os.environ.get("DISPLAY"):
             log.error("--gui needs a display (DISPLAY is unset); running headless instead")
             args.gui = False
-    world = make_world(engine, cfg, seed, gui=args.gui and engine == "pybullet")
+    world = make_world(engine, cfg, seed, gui=args.gui)
     if not args.lockstep:
         from crawld.rt import realtime_setup
 
