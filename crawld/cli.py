@@ -92,6 +92,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", metavar="R", default="nao")
     p.add_argument("--connect", metavar="EP", action="append")
     p.add_argument("--timeout", type=float, default=2.0, help="seconds to wait for the daemon")
+    p.add_argument("--wait", type=float, metavar="S",
+                   help="first wait up to S s for the daemon and its bridge's first sample")
     p.add_argument("verb", choices=["speed", "turn", "gait", "start", "stop", "rest", "status",
                                     "mode", "vel"])
     p.add_argument("value", nargs="?")

@@ -1,10 +1,13 @@
 """`crawld ctl`: one query to a running daemon. Exit 0 accepted, 1 refused (reason on stderr),
-2 when no daemon answered within --timeout."""
+2 when no daemon answered within --timeout. --wait S first waits up to S seconds for the daemon
+and its bridge's first sample (a robot being brought up), then sends: the same exit codes, 2 if
+no daemon answered in the wait."""
 
 from __future__ import annotations
 
 import json
 import sys
+import time
 
 from crawld.zsession import open_session, query_json
 
@@ -32,13 +35,28 @@ def main(args, cfg) -> int:
     else:
         key, payload = f"crawl/{robot}/cmd/{verb}", value
     connect = args.connect or cfg.zenoh.listen
+    wait = getattr(args, "wait", None)
+    if wait is not None and not (0 <= wait <= 3600):
+        print(f"ctl --wait {wait:g}: allowed: 0 to 3600 seconds", file=sys.stderr)
+        return 1
     session = open_session((), connect, cfg.zenoh.config_file)
+    timeout = args.timeout
     try:
-        res = query_json(session, key, payload, args.timeout)
+        if wait:
+            deadline = time.monotonic() + wait
+            if not _wait_ready(session, f"crawl/{robot}/status", wait):
+                print(f"no daemon with a live bridge answered on crawl/{robot}/status within "
+                      f"--wait {wait:g} s (connect {connect})", file=sys.stderr)
+                if not query_json(session, f"crawl/{robot}/status", None, 0.5):
+                    return 2
+            # a daemon just brought up can be slow to answer its first command: the rest of
+            # the wait is the command's too
+            timeout = max(timeout, deadline - time.monotonic())
+        res = query_json(session, key, payload, timeout)
     finally:
         session.close()
     if res is None:
-        print(f"no daemon answered on {key} within {args.timeout:g} s (connect {connect})",
+        print(f"no daemon answered on {key} within {timeout:g} s (connect {connect})",
               file=sys.stderr)
         return 2
     ok, obj = res
@@ -55,3 +73,18 @@ def main(args, cfg) -> int:
     else:
         print(json.dumps(obj))
     return 0
+
+
+def _wait_ready(session, status_key: str, seconds: float) -> bool:
+    """Until the daemon answers its status with a connected bridge (it has a sensor sample),
+    or `seconds` pass: polled, each query bounded by what is left."""
+    deadline = time.monotonic() + seconds
+    while True:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return False
+        res = query_json(session, status_key, None, min(1.0, left))
+        if res and res[0] and res[1].get("bridge", {}).get("connected"):
+            return True
+        # not up yet (no answer can also come at once while the session is still connecting)
+        time.sleep(min(0.1, max(0.0, deadline - time.monotonic())))

@@ -6,8 +6,10 @@ from __future__ import annotations
 
 import json
 import logging
+import signal
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -64,7 +66,10 @@ def _die_with_parent() -> None:
     ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
 
 
-def run_sim(args, cfg: Config) -> dict:
+def run_sim(args, cfg: Config, interrupted: threading.Event | None = None) -> dict:
+    """The run, stopped early (the summary then covers the time simulated) once `interrupted`
+    is set."""
+    interrupted = interrupted or threading.Event()
     robot = cfg.robot.name
     p_daemon, p_bridge = free_port(), free_port()
     d_ep, b_ep = f"tcp/127.0.0.1:{p_daemon}", f"tcp/127.0.0.1:{p_bridge}"
@@ -105,7 +110,8 @@ def run_sim(args, cfg: Config) -> dict:
         log.info(realtime_setup(cfg.loop))
         wall0 = time.perf_counter()
         with gc_guard(cfg.loop.gc_freeze):
-            d.run(until=lambda dd: rec.i >= n_ticks or refused or bridge.poll() is not None)
+            d.run(until=lambda dd: rec.i >= n_ticks or refused or bridge.poll() is not None
+                  or interrupted.is_set())
         wall = time.perf_counter() - wall0
         if refused:
             raise ValueError(refused[0])
@@ -121,7 +127,8 @@ def run_sim(args, cfg: Config) -> dict:
             bridge.kill()
         session.close()
     if rec.i < 2:
-        raise RuntimeError("sim bridge stopped before the run finished")
+        raise RuntimeError("interrupted before the first control period" if interrupted.is_set()
+                           else "sim bridge stopped before the run finished")
     i = rec.i
     out = {"sim_seconds": round(float(rec.t[i - 1] - rec.t[0]) + d.period, 4)}
     out.update(summary.summarize(rec.t[:i], rec.pose[:i], rec.roll[:i], rec.y[:i]))
@@ -141,11 +148,25 @@ def run_sim(args, cfg: Config) -> dict:
 
 def main(args, cfg: Config) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(name)s %(levelname)s %(message)s")
+    # SIGINT (Ctrl-C, to us alone or our process group) and SIGTERM end the run early: the
+    # bridge is stopped, the summary covers the time simulated, the recording is closed
+    interrupted, caught = threading.Event(), []
+
+    def on_signal(signum, _frame):
+        caught.append(signum)
+        interrupted.set()
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, on_signal)
     try:
-        res = run_sim(args, cfg)
+        res = run_sim(args, cfg, interrupted)
     except (ValueError, RuntimeError) as e:
         print(f"crawld sim: {e}", file=sys.stderr)
-        return 1
+        return 128 + caught[0] if caught else 1
+    if caught:
+        res["interrupted"] = signal.Signals(caught[0]).name
+        print(f"interrupted by {res['interrupted']}: the summary covers the "
+              f"{res['sim_seconds']:.1f} s simulated")
     lags = res["phase_lags_deg"]
     print(f"simulated {res['sim_seconds']:.1f} s at {res['realtime_factor']}x real time "
           f"(seed {res['seed']}, {res['engine']})")
@@ -160,4 +181,4 @@ def main(args, cfg: Config) -> int:
           f"{lp['compute_us']['p50']} µs p99 {lp['compute_us']['p99']} µs")
     if args.json:
         print(json.dumps(res))
-    return 0
+    return 128 + caught[0] if caught else 0

@@ -150,6 +150,25 @@ def test_sigterm_lies_down_then_exits_zero_within_the_rest_time(stack):
         s.close()
 
 
+def test_ctl_wait_start_issued_with_the_bridge_and_daemon_start_gets_it_crawling(procs):
+    # the README tour: ctl first, then bridge and daemon come up; the wait covers their start
+    d_ep, b_ep = endpoint(), endpoint()
+    start = procs("ctl", "--robot", ROBOT, "--connect", d_ep, "--wait", "60", "start")
+    procs("bridge", "sim", "--realtime", "--robot", ROBOT, "--listen", b_ep, "--connect", d_ep)
+    procs("run", "--bridge", "sim", "--robot", ROBOT, "--listen", d_ep, "--connect", b_ep, *TIMEOUT)
+    assert start.p.wait(timeout=90) == 0, start.p.stdout.read()
+    assert wait_mode(d_ep, "crawling")["fault"] == ""
+
+
+def test_ctl_wait_without_a_daemon_exits_2_after_the_wait():
+    t0 = time.monotonic()
+    r = run_cli("ctl", "--robot", "nobody", "--connect", endpoint(), "--wait", "1.5", "status")
+    assert r.returncode == 2 and "--wait 1.5 s" in r.stderr
+    assert time.monotonic() - t0 >= 1.5
+    r = run_cli("ctl", "--robot", "nobody", "--connect", endpoint(), "--wait", "-1", "status")
+    assert r.returncode == 1 and "allowed: 0 to 3600" in r.stderr
+
+
 def test_ctl_without_a_daemon_exits_2():
     r = run_cli("ctl", "--robot", "nobody", "--connect", endpoint(), "--timeout", "0.5", "status")
     assert r.returncode == 2 and "no daemon answered" in r.stderr
