@@ -9,12 +9,15 @@ What the settings mean here (docs/gait.md, "Two engines"):
 - sim.friction: the sliding friction of every robot geom and of the plane (pyramidal cone,
   condim 3, as PyBullet's pyramid friction).
 - sim.contact_stiffness / contact_damping (N/m, N·s/m): a spring-damper contact carrying a
-  quarter of the robot (one pad of four), as MuJoCo's solref time constant and damping ratio.
+  quarter of the robot (one pad of four), in MuJoCo's direct form solref = (−k/m, −c/m).
+- contacts: every geom reports the floor within CONTACT_DISTANCE (margin = gap: reported, no
+  force before touching), as PyBullet's contact points within that distance.
 """
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -31,17 +34,16 @@ _FREE_BASE = ('<link name="world"/><joint name="base" type="floating"><parent li
               '<child link="torso"/></joint>\n')
 
 
-def _solref(cfg_sim, pad_mass: float, dt: float) -> list[float]:
-    """(time constant, damping ratio) of a pad of pad_mass on the configured contact spring;
-    the time constant kept at two physics steps or more, as MuJoCo requires for stability."""
-    k, c = cfg_sim.contact_stiffness, cfg_sim.contact_damping
-    return [max(2 * dt, math.sqrt(pad_mass / k)), c / (2 * math.sqrt(k * pad_mass))]
+def _solref(cfg_sim, pad_mass: float) -> list[float]:
+    """The configured contact spring and damper on a pad of pad_mass, in MuJoCo's direct form
+    (negative solref: stiffness and damping per unit mass)."""
+    return [-cfg_sim.contact_stiffness / pad_mass, -cfg_sim.contact_damping / pad_mass]
 
 
 class MjWorld(World):
     engine = "mujoco"
 
-    def __init__(self, cfg: Config, seed: int | None = None, gui: bool = False):
+    def __init__(self, cfg: Config, seed: int | None = None):
         super().__init__(cfg, seed)
         self.model = self.data = None
         self.reset(seed)
@@ -50,7 +52,7 @@ class MjWorld(World):
         self.model = self.data = None
 
     def _spec(self) -> mujoco.MjSpec:
-        urdf = open(robot.urdf_path()).read()
+        urdf = Path(robot.urdf_path()).read_text()
         i = urdf.index('<link name="torso"')
         spec = mujoco.MjSpec.from_string(urdf[:i] + _FREE_BASE + urdf[i:])
         sim, opt = self.cfg.sim, spec.option
@@ -60,12 +62,13 @@ class MjWorld(World):
         opt.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
         opt.iterations = max(sim.solver_iterations, 20)
         mass = sum(b.mass for b in spec.bodies)
-        solref = _solref(sim, mass / 4, self.dt)
+        solref = _solref(sim, mass / 4)
         for g in spec.geoms:
             g.friction = [sim.friction, 0.005, 0.0001]
             g.solref = solref
             g.condim = 3
             g.contype, g.conaffinity = 1, 0  # the robot touches the floor, not itself (as PyBullet)
+            g.margin = g.gap = CONTACT_DISTANCE
         floor = spec.worldbody.add_geom()
         floor.name, floor.type = "floor", mujoco.mjtGeom.mjGEOM_PLANE
         floor.size = [0.0, 0.0, 1.0]  # infinite
@@ -96,7 +99,6 @@ class MjWorld(World):
         assert mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor") == 0  # see _contacts
         self._qadr = np.array([m.jnt_qposadr[m.joint(robot.NAMES[i]).id] for i in self._sim])
         self._vadr = np.array([m.jnt_dofadr[m.joint(robot.NAMES[i]).id] for i in self._sim])
-        self._effort = robot.EFFORT[self._sim].copy()
         self._vel6 = np.zeros(6)
 
     def _place(self, z: float, pitch: float, q0: np.ndarray) -> None:
@@ -131,9 +133,14 @@ class MjWorld(World):
 
     def _base_state(self):
         m, d, b = self.model, self.data, self._torso
+        # mj_step leaves positions at the new time and the frames at the old: bring the frames
+        # and velocities of the torso to the same instant as the joints
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comVel(m, d)
         pos, r = d.xpos[b].copy(), d.xmat[b].reshape(3, 3).copy()
         w, x, y, z = d.xquat[b]
-        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, b, self._vel6, 0)
+        # XBODY: the velocity at the torso frame's origin (BODY would be at its centre of mass)
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, b, self._vel6, 0)
         w_world, v = self._vel6[:3].copy(), self._vel6[3:]
         return pos, np.array([x, y, z, w]), r, imu_velocity(pos, r, pos, v, w_world), w_world
 

@@ -183,6 +183,8 @@ class SimBridge:
 
 def make_world(engine: str, cfg: Config, seed: int | None = None, gui: bool = False):
     """The simulated NAO of either engine, behind the one World interface."""
+    if engine not in ("pybullet", "mujoco"):
+        raise ValueError(f"engine: {engine!r}, allowed: pybullet, mujoco")
     if engine == "mujoco":
         from bridges.mjworld import MjWorld
 
