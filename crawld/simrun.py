@@ -155,6 +155,8 @@ def main(args, cfg: Config) -> int:
     def on_signal(signum, _frame):
         caught.append(signum)
         interrupted.set()
+        for sig in (signal.SIGINT, signal.SIGTERM):  # a second one ends us at once
+            signal.signal(sig, signal.SIG_DFL)
 
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, on_signal)
