@@ -13,6 +13,7 @@ from crawld.zsession import open_session, query_json
 
 VALUE_VERBS = ("speed", "turn", "gait", "mode")
 MODE_VERBS = ("start", "stop", "rest")
+NO_SAMPLE = "no sensor sample from the bridge yet"  # crawld.controller's refusal
 
 
 def main(args, cfg) -> int:
@@ -45,14 +46,24 @@ def main(args, cfg) -> int:
         if wait:
             deadline = time.monotonic() + wait
             if not _wait_ready(session, f"crawl/{robot}/status", wait):
-                print(f"no daemon with a live bridge answered on crawl/{robot}/status within "
-                      f"--wait {wait:g} s (connect {connect})", file=sys.stderr)
                 if not query_json(session, f"crawl/{robot}/status", None, 0.5):
+                    print(f"no daemon answered on crawl/{robot}/status within --wait {wait:g} s "
+                          f"(connect {connect})", file=sys.stderr)
                     return 2
-            # a daemon just brought up can be slow to answer its first command: the rest of
-            # the wait is the command's too
+                print(f"waited {wait:g} s: the daemon answers but has no sample from its bridge; "
+                      "sending anyway", file=sys.stderr)
+            # the command goes out on a fresh session: one opened before the daemon existed
+            # had its status queries answered but its first command query left unanswered here
+            # (seen with zenoh 1.10 peers; a session opened after the daemon is up never was)
+            session.close()
+            session = open_session((), connect, cfg.zenoh.config_file)
             timeout = max(timeout, deadline - time.monotonic())
         res = query_json(session, key, payload, timeout)
+        # the daemon has the bridge's sample a tick before its controller does: still waiting
+        while (wait and res and not res[0] and NO_SAMPLE in str(res[1].get("error"))
+               and time.monotonic() < deadline):
+            time.sleep(0.05)
+            res = query_json(session, key, payload, max(args.timeout, deadline - time.monotonic()))
     finally:
         session.close()
     if res is None:
