@@ -167,3 +167,8 @@ def parse_json_object(text: str, what: str) -> dict:
     if not isinstance(obj, dict):
         raise ValueError(f"{what}: payload must be a JSON object")
     return obj
+
+
+def backoff_s(failures: int, lo: float, hi: float) -> float:
+    """Reconnection delay after `failures` failed attempts in a row: lo, 2·lo, 4·lo … hi."""
+    return min(hi, lo * 2.0 ** max(0, failures - 1))

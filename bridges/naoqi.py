@@ -21,102 +21,14 @@ from pydantic import ValidationError
 
 from bridges import naoqi_backends as nb
 from bridges.common import BridgeServer, Watchdog
+from bridges.shaper import Shaper
 from crawld import protocol, robot
 from crawld.config import Config, NaoqiConfig
 from crawld.zsession import open_session
 
 log = logging.getLogger("crawld.bridge.naoqi")
 
-LIMP = 0.01  # below this stiffness everywhere the robot is not held: no position commands
 L_HYP, R_HYP = robot.INDEX["LHipYawPitch"], robot.INDEX["RHipYawPitch"]
-
-
-def _smooth(u: float) -> float:
-    u = min(1.0, max(0.0, u))
-    return u * u * (3 - 2 * u)
-
-
-class Shaper:
-    """What reaches the robot, given the latest command (pure: time passed in, seconds).
-
-    Phases: idle (never engaged) · ramp (stiffness rising toward the command, no positions) ·
-    interp (first motion: measured angles → command over interp_s) · track (commands as they
-    come) · hold / relax / relaxed (watchdog: measured positions sent once, then stiffness
-    ramped to 0). Stiffness never rises faster than 1 per ramp_s; it may fall at once.
-    step() returns (positions or None, stiffness or None): None = send nothing.
-    """
-
-    def __init__(self, watchdog: Watchdog, ramp_s: float, interp_s: float):
-        self.watchdog, self.ramp_s, self.interp_s = watchdog, ramp_s, interp_s
-        self.phase = "idle"
-        self.cmd: protocol.Command | None = None
-        self.s_out: np.ndarray | None = None  # stiffness the robot was last told (None: ask it)
-        self._last_t = 0.0
-        self._hold_s = None
-        self._t0, self._q0 = 0.0, None
-
-    @property
-    def engaged(self) -> bool:
-        return self.phase != "idle"
-
-    @property
-    def moving(self) -> bool:
-        return self.phase in ("interp", "track")
-
-    def reset(self) -> None:
-        """New NAOqi connection: the robot's state is unknown until measured again."""
-        if self.engaged:
-            self.phase = "hold"  # it may still be stiff from us: the watchdog still applies
-        self.s_out, self._hold_s = None, None
-
-    def step(self, now: float, cmd, q_meas: np.ndarray, s_meas: np.ndarray):
-        new = cmd is not None and cmd is not self.cmd
-        if new:
-            self.cmd = cmd
-            self.watchdog.command_received(now)
-        if self.s_out is None:
-            self.s_out, self._last_t = s_meas.copy(), now
-        dt = min(max(now - self._last_t, 0.0), 0.1)
-        self._last_t = now
-        wd = self.watchdog.state(now)
-        if wd == "waiting" or (wd != "ok" and not self.engaged):
-            return None, None
-        if wd != "ok":
-            return self._silent(now, wd, q_meas)
-        return self._active(now, dt, new, q_meas)
-
-    def _send_stiffness(self, s: np.ndarray):
-        if np.array_equal(s, self.s_out):
-            return None
-        self.s_out = s.copy()
-        return s
-
-    def _silent(self, now: float, wd: str, q_meas: np.ndarray):
-        q = q_meas.copy() if self.moving else None  # hold where the joints are, once
-        if self.phase in ("ramp", "interp", "track") or self._hold_s is None:
-            self._hold_s = self.s_out.copy()
-        self.phase = wd
-        return q, self._send_stiffness(self._hold_s * self.watchdog.stiffness_scale(now))
-
-    def _active(self, now: float, dt: float, new: bool, q_meas: np.ndarray):
-        c = self.cmd
-        if self.phase in ("idle", "hold", "relax", "relaxed"):
-            self.phase, self._hold_s = "ramp", None
-        s = np.minimum(c.stiffness, self.s_out + dt / self.ramp_s)
-        limp = s.max() < LIMP
-        if limp and self.moving:
-            self.phase = "ramp"
-        if self.phase == "ramp" and not limp and np.all(s >= c.stiffness):
-            self.phase, self._t0, self._q0 = "interp", now, q_meas.copy()
-        q = None
-        if self.phase == "interp":
-            u = _smooth((now - self._t0) / self.interp_s)
-            q = self._q0 + u * (c.q - self._q0)
-            if u >= 1.0:
-                self.phase = "track"
-        elif self.phase == "track" and new:
-            q = c.q.copy()
-        return q, self._send_stiffness(s)
 
 
 class Rate:

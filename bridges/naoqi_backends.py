@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import qi
 
+from bridges.common import backoff_s  # noqa: F401  (nb.backoff_s)
 from crawld import robot
 from crawld.config import NaoqiConfig
 
@@ -50,11 +51,6 @@ def choose_backend(requested: str, version: str, has_dcm: bool) -> str:
         return requested
     v = version_tuple(version)
     return "dcm" if has_dcm and v and v < DCM_MIN_VERSION else "almotion"
-
-
-def backoff_s(failures: int, lo: float, hi: float) -> float:
-    """Reconnection delay after `failures` failed attempts in a row: lo, 2·lo, 4·lo … hi."""
-    return min(hi, lo * 2.0 ** max(0, failures - 1))
 
 
 class _Authenticator:

@@ -17,6 +17,8 @@ TARGETS = {
     "bridge.sim": "bridges.sim:main",
     "bridge.mujoco": "bridges.sim:main",
     "bridge.naoqi": "bridges.naoqi:main",
+    "bridge.lola": "bridges.lola:main",
+    "virtual-lola": "bridges.virtual_lola:main",
     "ctl": "crawld.ctl:main",
     "cpg": "crawld.cpgtool:main",
     "report": "crawld.report:main",
@@ -66,7 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="the control daemon")
     _common(p)
     _endpoints(p)
-    p.add_argument("--bridge", choices=["sim", "naoqi"], default="sim")
+    p.add_argument("--bridge", choices=["sim", "naoqi", "lola"], default="sim")
     p.add_argument("--lockstep", action="store_true", help="tick on each sensor sample (sim)")
     p.add_argument("--rerun", metavar="SPEC")
 
@@ -86,6 +88,18 @@ def build_parser() -> argparse.ArgumentParser:
     _endpoints(b)
     b.add_argument("--url", help="NAOqi endpoint, e.g. tcp://nao.local:9559")
     b.add_argument("--backend", choices=["auto", "almotion", "dcm"])
+    b = bsub.add_parser("lola", help="NAO V6 through LoLA (83 Hz, Unix socket)")
+    _common(b)
+    _endpoints(b)
+    b.add_argument("--socket", metavar="PATH", help="LoLA's socket (default lola.socket)")
+
+    p = sub.add_parser("virtual-lola", help="a stand-in NAO V6 LoLA socket, for tests")
+    p.add_argument("--socket", metavar="PATH", required=True)
+    p.add_argument("--record", metavar="FILE.jsonl", help="append every reply received")
+    for flag, what in (("--garbage-at", "send bytes that are not MessagePack as frame N"),
+                       ("--short-at", "send a frame with a short Position array as frame N"),
+                       ("--drop-at", "close the connection at frame N")):
+        p.add_argument(flag, metavar="N", type=int, action="append", help=what)
 
     p = sub.add_parser("ctl", help="command a running daemon")
     _common(p)

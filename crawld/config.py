@@ -265,6 +265,18 @@ class NaoqiConfig(_Section):
     reconnect_max_s: float = Field(5.0, gt=0, le=600, description="delay doubles up to this")
 
 
+class LolaConfig(_Section):
+    """NAO V6 through LoLA (bridges/lola.py): one MessagePack frame every 12 ms each way."""
+    socket: str = Field("/tmp/robocup", min_length=1, description="LoLA's Unix socket")
+    stiffness_ramp_s: float = Field(1.0, gt=0, le=30, description="stiffness 0 → 1 takes this long")
+    start_interp_s: float = Field(1.0, gt=0, le=30, description="first motion: measured → command")
+    frame_timeout_ms: float = Field(100.0, ge=20, le=10000,
+                                    description="no frame this long: LoLA lost, reconnect")
+    reconnect_min_s: float = Field(0.5, gt=0, le=60, description="first reconnection delay")
+    reconnect_max_s: float = Field(5.0, gt=0, le=600, description="delay doubles up to this")
+    fsr_contact_kg: float = Field(0.3, ge=0, le=10, description="a foot's FSR sum above this: contact")
+
+
 class ZenohConfig(_Section):
     listen: list[str] = ["tcp/127.0.0.1:7447"]
     connect: list[str] = []
@@ -317,6 +329,7 @@ class Config(_Section):
     bridge: BridgeConfig = BridgeConfig()
     sim: SimConfig = SimConfig()
     naoqi: NaoqiConfig = NaoqiConfig()
+    lola: LolaConfig = LolaConfig()
     zenoh: ZenohConfig = ZenohConfig()
     telemetry: TelemetryConfig = TelemetryConfig()
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from bridges.common import Watchdog
-from bridges.naoqi import Shaper
+from bridges.shaper import Shaper
 from bridges.naoqi_backends import backoff_s, choose_backend, version_tuple
 from crawld import posture, protocol, robot
 

@@ -1,0 +1,148 @@
+"""`crawld virtual-lola --socket PATH`: a stand-in for a NAO V6's LoLA, for development and tests
+(there is no V6 here). A real Unix socket (SOCK_STREAM) at 83 Hz: every 12 ms one MessagePack
+map with every documented key (bridges/lola.py), and every reply map read back: while a joint is
+stiff it follows its Position command with a first-order lag, limp it stays where it is. The
+torso is held on hands and knees (IMU angles of the crawl posture). What it received is recorded
+as JSON lines (--record). Faults on demand, to test the bridge: --garbage-at N sends bytes that
+are not MessagePack as frame N, --short-at N a map with a short Position array, --drop-at N
+closes the connection at frame N (and takes the next one).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import socket
+import threading
+import time
+
+import msgpack
+import numpy as np
+
+from bridges.lola import FRAME_S, JOINTS
+from crawld import posture
+
+TAU_S = 0.05  # joint lag at full stiffness
+PITCH = 1.0  # rad: the crawl posture's torso pitch
+
+
+def sensor_map(q: np.ndarray, stiffness: np.ndarray) -> dict:
+    n = len(JOINTS)
+    g = 9.81
+    return {
+        "Accelerometer": [-g * math.sin(PITCH), 0.0, g * math.cos(PITCH)],
+        "Angles": [0.0, PITCH],
+        "Battery": [0.9, 0.0, -1.0, 30.0],
+        "Current": [0.1] * n,
+        "FSR": [0.0] * 8,  # feet in the air: on hands and knees
+        "Gyroscope": [0.0, 0.0, 0.0],
+        "Position": [float(v) for v in q],
+        "Sonar": [1.0, 1.0],
+        "Stiffness": [float(v) for v in stiffness],
+        "Temperature": [35.0] * n,
+        "Touch": [0.0] * 14,
+        "Status": [0.0] * n,
+        "RobotConfig": ["P0000074A04S8C700011", "6.0.0", "P0000073A04S8C700011", "6.0.0"],
+    }
+
+
+class VirtualLola:
+    def __init__(self, path: str, record: str | None, garbage_at=(), short_at=(), drop_at=()):
+        self.path, self.garbage_at, self.short_at = path, set(garbage_at), set(short_at)
+        self.drop_at = set(drop_at)
+        crawl = posture.crawl()
+        from crawld import robot
+
+        self.q = np.array([crawl[robot.INDEX[n]] for n in JOINTS])
+        self.target, self.stiffness = self.q.copy(), np.zeros(len(JOINTS))
+        self.record = open(record, "a", buffering=1) if record else None
+        self.frame = 0
+
+    def serve(self, stop: threading.Event) -> None:
+        if os.path.exists(self.path):
+            os.unlink(self.path)
+        srv = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        srv.bind(self.path)
+        srv.listen(1)
+        srv.settimeout(0.1)
+        print(f"virtual lola ready socket={self.path}", flush=True)
+        try:
+            while not stop.is_set():
+                try:
+                    conn, _ = srv.accept()
+                except socket.timeout:
+                    continue
+                self._session(conn, stop)
+        finally:
+            srv.close()
+            if os.path.exists(self.path):
+                os.unlink(self.path)
+
+    def _session(self, conn: socket.socket, stop: threading.Event) -> None:
+        conn.setblocking(False)
+        unpacker = msgpack.Unpacker(raw=False)
+        deadline = time.monotonic()
+        try:
+            while not stop.is_set():
+                self.frame += 1
+                if self.frame in self.drop_at:
+                    return
+                if self.frame in self.garbage_at:
+                    conn.sendall(b"\xc1\xc1\xc1 not msgpack")  # 0xc1 is never valid
+                else:
+                    m = sensor_map(self.q, self.stiffness)
+                    if self.frame in self.short_at:
+                        m["Position"] = m["Position"][:10]
+                    conn.sendall(msgpack.packb(m))
+                deadline += FRAME_S
+                while (left := deadline - time.monotonic()) > 0:
+                    time.sleep(min(left, 0.002))
+                    self._read(conn, unpacker)
+                self._follow(FRAME_S)
+        except (BrokenPipeError, ConnectionResetError):
+            self._drain(conn, unpacker)  # the bridge's last replies, sent before it closed
+        finally:
+            conn.close()
+
+    def _drain(self, conn: socket.socket, unpacker) -> None:
+        conn.settimeout(0.05)
+        try:
+            while True:
+                self._read(conn, unpacker)
+        except (OSError, ValueError):
+            return
+
+    def _read(self, conn: socket.socket, unpacker) -> None:
+        try:
+            data = conn.recv(1 << 16)
+        except BlockingIOError:
+            return
+        if not data:
+            raise ConnectionResetError("bridge closed the socket")
+        unpacker.feed(data)
+        for obj in unpacker:
+            pos, stiff = obj.get("Position"), obj.get("Stiffness")
+            if self.record:
+                self.record.write(json.dumps({"frame": self.frame, "t": time.monotonic(),
+                                              "Position": pos, "Stiffness": stiff}) + "\n")
+            if isinstance(pos, list) and len(pos) == len(JOINTS):
+                self.target = np.array(pos, float)
+            if isinstance(stiff, list) and len(stiff) == len(JOINTS):
+                self.stiffness = np.clip(np.array(stiff, float), 0.0, 1.0)
+
+    def _follow(self, dt: float) -> None:
+        stiff = self.stiffness > 0.05
+        k = 1.0 - np.exp(-dt * self.stiffness / TAU_S)
+        self.q = np.where(stiff, self.q + k * (self.target - self.q), self.q)
+
+
+def main(args, cfg) -> int:
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    v = VirtualLola(args.socket, args.record, args.garbage_at or (), args.short_at or (),
+                    args.drop_at or ())
+    v.serve(stop)
+    return 0

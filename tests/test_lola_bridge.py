@@ -1,0 +1,147 @@
+"""`crawld bridge lola` against a virtual LoLA on a real Unix socket (`crawld virtual-lola`), with
+the daemon and ctl as real processes: 83 Hz frames become samples and every frame is answered;
+the stiffness ramps up before the first motion; daemon loss holds then relaxes; malformed and
+short frames are counted and never acted on; a lost socket reconnects; SIGTERM ramps the
+stiffness to 0 while still answering."""
+
+from __future__ import annotations
+
+import json
+import signal
+
+import numpy as np
+import pytest
+
+from bridges import lola
+from crawld import posture, protocol, robot
+from crawld.config import Config
+from crawld.zsession import open_session, query_json
+
+from .conftest import endpoint, run_cli, wait_for
+
+CFG = Config()
+ROBOT = "v6"
+I_SP = lola.JOINTS.index("LShoulderPitch")
+
+
+class Lola:
+    def __init__(self, procs, tmp_path, *virtual_flags: str):
+        self.sock, self.rec = str(tmp_path / "robocup"), tmp_path / "received.jsonl"
+        self.d_ep, self.b_ep = endpoint(), endpoint()
+        self.procs = procs
+        self.virtual = procs("virtual-lola", "--socket", self.sock, "--record", str(self.rec),
+                             *virtual_flags)
+        self.bridge = procs("bridge", "lola", "--socket", self.sock, "--robot", ROBOT,
+                            "--listen", self.b_ep, "--connect", self.d_ep,
+                            "--set", "bridge.relax_after_s=0.5", "--set", "bridge.relax_ramp_s=0.5")
+        self.daemon = self.start_daemon()
+        self.s = open_session([], [self.b_ep, self.d_ep])
+
+    def start_daemon(self):
+        return self.procs("run", "--bridge", "lola", "--robot", ROBOT, "--listen", self.d_ep,
+                          "--connect", self.b_ep, "--set", "daemon.bridge_timeout_ms=1000")
+
+    def bridge_status(self) -> dict:
+        r = query_json(self.s, protocol.keys(ROBOT)["status"], None, 2.0)
+        return r[1] if r else {}
+
+    def counters(self) -> dict:
+        return self.bridge_status().get("counters", {})
+
+    def replies(self) -> list[dict]:
+        if not self.rec.exists():
+            return []
+        lines = self.rec.read_text().splitlines()
+        return [json.loads(x) for x in lines[:-1]] + (  # the last line may be half-written
+            [json.loads(lines[-1])] if lines and lines[-1].endswith("}") else [])
+
+    def ctl(self, *args):
+        return run_cli("ctl", "--robot", ROBOT, "--connect", self.d_ep, *args)
+
+    def close(self):
+        self.s.close()
+
+
+@pytest.fixture
+def v6(procs, tmp_path, request):
+    st = Lola(procs, tmp_path, *getattr(request, "param", ()))
+    yield st
+    st.close()
+
+
+def test_frames_map_to_body_order_and_back():
+    from bridges.virtual_lola import sensor_map
+
+    q = np.arange(len(lola.JOINTS), dtype=float) / 100
+    got = lola.parse_frame(sensor_map(q, np.full(len(lola.JOINTS), 0.5)), 0.3)
+    for i, name in enumerate(lola.JOINTS):
+        assert got["q"][robot.INDEX[name]] == pytest.approx(q[i])
+    assert got["q"][robot.INDEX["RHipYawPitch"]] == got["q"][robot.INDEX["LHipYawPitch"]]
+    back = __import__("msgpack").unpackb(lola.command_frame(got["q"], got["stiffness"]))
+    assert back["Position"] == pytest.approx(list(q)) and len(back["Stiffness"]) == 25
+    bad = sensor_map(q, np.zeros(25))
+    bad["Gyroscope"] = [0.0, float("nan"), 0.0]
+    with pytest.raises(lola.FrameError, match="Gyroscope"):
+        lola.parse_frame(bad, 0.3)
+
+
+def test_every_83_hz_frame_is_answered_and_start_ramps_stiffness_before_moving(v6):
+    assert v6.ctl("--wait", "60", "start").returncode == 0
+    wait_for(lambda: v6.ctl("status", "--json").stdout.count('"mode": "crawling"'), timeout=30,
+             every=0.2, what="crawling")
+    # the CPG moves the shoulder: commands reach the virtual robot through LoLA replies
+    wait_for(lambda: np.ptp([r["Position"][I_SP] for r in v6.replies()[-200:]]) > 0.05,
+             timeout=30, every=0.2, what="the shoulder swinging")
+    c = v6.counters()
+    assert c["frames"] >= 100 and c["replies"] == c["frames"]  # each frame answered
+    rs = v6.replies()
+    stiff = np.array([max(r["Stiffness"]) for r in rs])
+    t = np.array([r["t"] for r in rs])
+    first = int(np.argmax(stiff > 0))
+    # rising no faster than 1 per stiffness_ramp_s of the robot's time (two frames of slack for
+    # the reply that carries the first step), positions held at the measured posture
+    ramp = slice(first, first + int(CFG.lola.stiffness_ramp_s / lola.FRAME_S))
+    assert np.all(stiff[ramp] <= (t[ramp] - t[first]) / CFG.lola.stiffness_ramp_s
+                  + 2 * lola.FRAME_S / CFG.lola.stiffness_ramp_s)
+    held = [r["Position"][I_SP] for r in rs[first:first + 20]]
+    assert np.ptp(held) < 1e-6
+    assert held[0] == pytest.approx(posture.crawl()[robot.INDEX["LShoulderPitch"]], abs=1e-4)
+
+    # SIGTERM: stiffness to 0 over the ramp, frames still answered, exit 0
+    v6.bridge.p.send_signal(signal.SIGTERM)
+    assert v6.bridge.p.wait(timeout=30) == 0
+    # the virtual LoLA records the bridge's last replies as it reads them
+    wait_for(lambda: max(v6.replies()[-1]["Stiffness"]) == 0.0, timeout=5, every=0.05,
+             what="the last reply, limp")
+    tail = [max(r["Stiffness"]) for r in v6.replies()[-int(0.5 / lola.FRAME_S):]]
+    assert tail[0] > 0.0 and np.all(np.diff(tail) <= 1e-9)  # ramped down, not dropped
+
+
+def test_daemon_loss_holds_the_joints_then_relaxes_them(v6):
+    assert v6.ctl("--wait", "60", "start").returncode == 0
+    wait_for(lambda: len(v6.replies()) and min(v6.replies()[-1]["Stiffness"]) > 0.99,
+             timeout=30, every=0.2, what="full stiffness")
+    v6.daemon.stop(signal.SIGKILL)
+    n0 = len(v6.replies())
+    wait_for(lambda: max(v6.replies()[-1]["Stiffness"]) == 0.0, timeout=10, every=0.1,
+             what="relaxed after the daemon died")
+    after = v6.replies()[n0:]
+    # no new motion after the hold: the positions stay where the watchdog held them
+    hold = [r["Position"] for r in after if max(r["Stiffness"]) > 0]
+    assert hold and np.ptp(np.array(hold[len(hold) // 2:]), axis=0).max() < 1e-6
+    assert v6.bridge_status()["watchdog"] == "relaxed"
+
+
+@pytest.mark.parametrize("v6", [("--short-at", "40", "--garbage-at", "120", "--drop-at", "250")],
+                         indirect=True)
+def test_bad_frames_are_refused_and_a_lost_socket_reconnects(v6):
+    wait_for(lambda: v6.counters().get("connects", 0) >= 3, timeout=30, every=0.2,
+             what="reconnected after the garbage and the drop")
+    c = v6.counters()
+    assert c["frames_refused"] >= 2  # the short map and the garbage
+    assert c["disconnects"] >= 2
+    assert c["replies"] == c["frames"]  # the refused ones never answered, never published
+    wait_for(lambda: v6.counters().get("frames", 0) > c["frames"] + 50, timeout=10,
+             what="frames flowing again")
+    st = v6.bridge_status()
+    assert st["connected"] is True and st["bridge"] == "lola"
