@@ -262,6 +262,11 @@ def main(args, cfg: Config) -> int:
     robot_name = args.robot or cfg.robot.name
     listen = args.listen or cfg.zenoh.bridge_listen
     connect = args.connect or cfg.zenoh.listen
+    from crawld.rt import gc_guard, realtime_setup
+
+    # every frame must be answered within its 12 ms: the robot's real-time loop, as the sim
+    # bridge's; set before the session opens so zenoh's threads share the policy
+    log.info(realtime_setup(cfg.loop))
     session = open_session(listen, connect, cfg.zenoh.config_file)
     holder: dict = {}
     server = BridgeServer(session, robot_name, "lola", status_extra=lambda: holder["b"].status())
@@ -274,7 +279,8 @@ def main(args, cfg: Config) -> int:
              listen, connect)
     print(f"bridge lola ready robot={robot_name} socket={cfg.lola.socket}", flush=True)
     try:
-        bridge.run(stop)
+        with gc_guard(cfg.loop.gc_freeze):
+            bridge.run(stop)
         bridge.safe_stop()
     finally:
         if bridge.sock is not None:

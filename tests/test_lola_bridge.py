@@ -93,7 +93,8 @@ def test_every_83_hz_frame_is_answered_and_start_ramps_stiffness_before_moving(v
     wait_for(lambda: np.ptp([r["Position"][I_SP] for r in v6.replies()[-200:]]) > 0.05,
              timeout=30, every=0.2, what="the shoulder swinging")
     c = v6.counters()
-    assert c["frames"] >= 100 and c["replies"] == c["frames"]  # each frame answered
+    # each frame answered (the status may catch the loop between a frame and its reply)
+    assert c["frames"] >= 100 and c["frames"] - c["replies"] in (0, 1)
     rs = v6.replies()
     stiff = np.array([max(r["Stiffness"]) for r in rs])
     t = np.array([r["t"] for r in rs])
@@ -140,7 +141,9 @@ def test_bad_frames_are_refused_and_a_lost_socket_reconnects(v6):
     c = v6.counters()
     assert c["frames_refused"] >= 2  # the short map and the garbage
     assert c["disconnects"] >= 2
-    assert c["replies"] == c["frames"]  # the refused ones never answered, never published
+    # the refused ones never answered, never published (the status may catch the loop between
+    # a frame and its reply)
+    assert c["frames"] - c["replies"] in (0, 1)
     wait_for(lambda: v6.counters().get("frames", 0) > c["frames"] + 50, timeout=10,
              what="frames flowing again")
     st = v6.bridge_status()
