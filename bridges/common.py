@@ -172,3 +172,28 @@ def parse_json_object(text: str, what: str) -> dict:
 def backoff_s(failures: int, lo: float, hi: float) -> float:
     """Reconnection delay after `failures` failed attempts in a row: lo, 2·lo, 4·lo … hi."""
     return min(hi, lo * 2.0 ** max(0, failures - 1))
+
+
+class Reconnect:
+    """When to try a lost robot connection again: after `failures` failed attempts in a row the
+    next waits backoff_s (lo, 2·lo, 4·lo … hi); a success starts afresh."""
+
+    def __init__(self, lo: float, hi: float):
+        self.lo, self.hi = lo, hi
+        self.failures, self.next_attempt = 0, 0.0
+
+    def due(self, now: float) -> bool:
+        return now >= self.next_attempt
+
+    def failed(self, now: float) -> float:
+        """Count a failure; the delay before the next attempt, s."""
+        self.failures += 1
+        delay = backoff_s(self.failures, self.lo, self.hi)
+        self.next_attempt = now + delay
+        return delay
+
+    def succeeded(self) -> None:
+        self.failures = 0
+
+    def wait_s(self, now: float) -> float:
+        return max(0.0, self.next_attempt - now)

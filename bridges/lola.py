@@ -26,7 +26,7 @@ import time
 import msgpack
 import numpy as np
 
-from bridges.common import BridgeServer, Watchdog, backoff_s
+from bridges.common import BridgeServer, Reconnect
 from bridges.shaper import Shaper
 from crawld import protocol, robot
 from crawld.config import Config
@@ -92,19 +92,17 @@ class LolaBridge:
 
     def __init__(self, server: BridgeServer, cfg: Config):
         self.server, self.cfg, self.c = server, cfg, cfg.lola
-        b = cfg.bridge
-        self.shaper = Shaper(Watchdog(b.watchdog_ms / 1000.0, b.relax_after_s, b.relax_ramp_s),
-                             self.c.stiffness_ramp_s, self.c.start_interp_s)
+        self.shaper = Shaper.from_config(cfg.bridge, self.c.stiffness_ramp_s,
+                                         self.c.start_interp_s)
         self.sock: socket.socket | None = None
-        self.unpacker = msgpack.Unpacker(raw=False)
-        self.failures, self.next_attempt = 0, 0.0
+        self.unpacker: msgpack.Unpacker | None = None  # one per connection: a fresh stream
+        self.reconnect = Reconnect(self.c.reconnect_min_s, self.c.reconnect_max_s)
         self.counters = collections.Counter()
         self.frames = 0  # since start: robot time = frames × 12 ms
         self.q_out: np.ndarray | None = None  # what LoLA was last told
         self.s_out: np.ndarray | None = None
         self._q_prev = None
         self._ack = 0
-        self._last_frame = 0.0
 
     @property
     def connected(self) -> bool:
@@ -120,7 +118,7 @@ class LolaBridge:
             return self._retry(now, f"cannot connect to LoLA at {self.c.socket}", e)
         sock.settimeout(self.c.frame_timeout_ms / 1000.0)
         self.sock, self.unpacker = sock, msgpack.Unpacker(raw=False, max_buffer_size=1 << 16)
-        self.failures, self._last_frame = 0, now
+        self.reconnect.succeeded()
         self.shaper.reset()  # the robot's state is unknown until measured again
         self.q_out = self.s_out = self._q_prev = None
         self.server.last_error = ""
@@ -128,9 +126,7 @@ class LolaBridge:
         log.info("connected to LoLA at %s", self.c.socket)
 
     def _retry(self, now: float, what: str, e: Exception) -> None:
-        self.failures += 1
-        delay = backoff_s(self.failures, self.c.reconnect_min_s, self.c.reconnect_max_s)
-        self.next_attempt = now + delay
+        delay = self.reconnect.failed(now)
         self.server.last_error = f"{what}: {e} (retry in {delay:g} s)"
         log.warning("%s", self.server.last_error)
 
@@ -157,7 +153,6 @@ class LolaBridge:
             return  # never acted on: no sample, no reply
         self.frames += 1
         self.counters["frames"] += 1
-        self._last_frame = now
         t = self.frames * FRAME_S
         dq = np.zeros(robot.N_JOINTS) if self._q_prev is None else (f["q"] - self._q_prev) / FRAME_S
         self._q_prev = f["q"]
@@ -205,10 +200,10 @@ class LolaBridge:
         while not stop.is_set():
             now = time.monotonic()
             if not self.connected:
-                if now >= self.next_attempt:
+                if self.reconnect.due(now):
                     self._connect(now)
                 if not self.connected:
-                    stop.wait(min(0.05, max(0.0, self.next_attempt - now)))
+                    stop.wait(min(0.05, self.reconnect.wait_s(now)))
                 continue
             self.step(now)
 
@@ -247,8 +242,7 @@ class LolaBridge:
             "watchdog_ms": self.cfg.bridge.watchdog_ms,
             "relax_after_s": self.cfg.bridge.relax_after_s,
             "stiffness_scale": wd.stiffness_scale(now),
-            "reconnect_in_s": None if self.connected else round(
-                max(0.0, self.next_attempt - now), 3),
+            "reconnect_in_s": None if self.connected else round(self.reconnect.wait_s(now), 3),
             "counters": dict(self.counters),
         }
 

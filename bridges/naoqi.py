@@ -20,7 +20,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from bridges import naoqi_backends as nb
-from bridges.common import BridgeServer, Watchdog
+from bridges.common import BridgeServer, Reconnect
 from bridges.shaper import Shaper
 from crawld import protocol, robot
 from crawld.config import Config, NaoqiConfig
@@ -51,16 +51,14 @@ class NaoqiBridge:
 
     def __init__(self, server: BridgeServer, cfg: Config):
         self.server, self.cfg, self.n = server, cfg, cfg.naoqi
-        b = cfg.bridge
-        self.shaper = Shaper(Watchdog(b.watchdog_ms / 1000.0, b.relax_after_s, b.relax_ramp_s),
-                             self.n.stiffness_ramp_s, self.n.start_interp_s)
+        self.shaper = Shaper.from_config(cfg.bridge, self.n.stiffness_ramp_s,
+                                         self.n.start_interp_s)
         self.period = 1.0 / self.n.rate_hz
         self.nao: nb.Naoqi | None = None
         self.backend: nb.Backend | None = None
         self.version = ""
         self.restore: dict = {}  # what take_over changed, to give back on exit
-        self.failures = 0
-        self.next_attempt = 0.0
+        self.reconnect = Reconnect(self.n.reconnect_min_s, self.n.reconnect_max_s)
         self.counters = collections.Counter()
         self.tick_rate, self.send_rate = Rate(), Rate()
         self._q_prev, self._t_prev = None, 0.0
@@ -92,16 +90,14 @@ class NaoqiBridge:
             log.warning("%s", problem)
         self.nao, self.backend, self.version = nao, backend, nao.version
         self.server.backend = backend.name
-        self.failures = 0
+        self.reconnect.succeeded()
         self.shaper.reset()
         self._q_prev = None
         self.counters["connects"] += 1
         log.info("connected to NAOqi %s at %s, backend %s", nao.version, self.n.url, backend.name)
 
     def _retry(self, now: float, what: str, e: Exception) -> None:
-        self.failures += 1
-        delay = nb.backoff_s(self.failures, self.n.reconnect_min_s, self.n.reconnect_max_s)
-        self.next_attempt = now + delay
+        delay = self.reconnect.failed(now)
         self._error(f"{what} (retry in {delay:g} s)", e)
 
     def _lost(self, now: float, e: Exception) -> None:
@@ -140,7 +136,7 @@ class NaoqiBridge:
         deadline = time.monotonic()
         while not stop.is_set():
             now = time.monotonic()
-            if not self.connected and now >= self.next_attempt:
+            if not self.connected and self.reconnect.due(now):
                 self._connect(now)
             if self.connected:
                 try:
@@ -197,8 +193,7 @@ class NaoqiBridge:
             "watchdog_ms": self.cfg.bridge.watchdog_ms,
             "relax_after_s": self.cfg.bridge.relax_after_s,
             "stiffness_scale": wd.stiffness_scale(now),
-            "reconnect_in_s": None if self.connected else round(
-                max(0.0, self.next_attempt - now), 3),
+            "reconnect_in_s": None if self.connected else round(self.reconnect.wait_s(now), 3),
             "changed_on_robot": dict(self.restore),
             "counters": dict(self.counters),
         }

@@ -27,6 +27,13 @@ class Shaper:
     step() returns (positions or None, stiffness or None): None = send nothing.
     """
 
+    @classmethod
+    def from_config(cls, bridge_cfg, ramp_s: float, interp_s: float) -> "Shaper":
+        """With the watchdog of config.BridgeConfig (watchdog_ms, relax_after_s, relax_ramp_s)."""
+        b = bridge_cfg
+        return cls(Watchdog(b.watchdog_ms / 1000.0, b.relax_after_s, b.relax_ramp_s), ramp_s,
+                   interp_s)
+
     def __init__(self, watchdog: Watchdog, ramp_s: float, interp_s: float):
         self.watchdog, self.ramp_s, self.interp_s = watchdog, ramp_s, interp_s
         self.phase = "idle"
