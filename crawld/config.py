@@ -103,7 +103,7 @@ class TurnConfig(_Section):
     # yaw-rate set-point at |turn| = 1, °/s, by speed: [[speed, °/s], ...] interpolated
     # (measured reachable with docs/gait.md's tracking runs); a single number = every speed.
     max_rate_dps: float | list[tuple[float, float]] = Field(
-        [(0.3, 0.3), (0.5, 2.0), (1.3, 2.0), (1.6, 1.5)], description="°/s at |turn| = 1 by speed")
+        [(0.3, 0.6), (0.5, 2.0), (1.3, 2.0), (1.6, 1.5)], description="°/s at |turn| = 1 by speed")
     kp: float = Field(0.35, ge=0, le=10, description="effort per ° of heading error")
     # the feedback gains kp, ki times this, by speed: [[speed, factor], ...] interpolated, or one
     # number (every speed); the set-point feed-forward kff is not scaled
@@ -122,10 +122,16 @@ class TurnConfig(_Section):
     # below this speed stride asymmetry turns the crawl right whatever its side (open-loop
     # table in docs/gait.md): the loop steers by hip roll alone there
     stride_min_speed: float = Field(0.45, ge=0, le=10, description="no stride steering below")
+    # where neither hip roll nor stride steers (the slow crawl): the arms sweep sideways in
+    # stance, ShoulderRoll += sweep·x on both arms in the same sense (extended.joint_targets);
+    # rad at |effort| = 1 by speed, [[speed, rad], ...] interpolated, or one number (every speed)
+    sweep_max: float | list[tuple[float, float]] = Field(
+        [(0.45, 0.05), (0.5, 0.0)], description="ShoulderRoll sweep at |effort| = 1 by speed, rad")
 
     @model_validator(mode="after")
     def _curves(self):
-        for name, unit, top in (("max_rate_dps", "°/s", 90.0), ("gain_by_speed", "factor", 10.0)):
+        for name, unit, top in (("max_rate_dps", "°/s", 90.0), ("gain_by_speed", "factor", 10.0),
+                                ("sweep_max", "rad", 0.2)):
             pts = getattr(self, name)
             if isinstance(pts, list):
                 if not pts or any(not (math.isfinite(s) and math.isfinite(r) and 0 <= r <= top)

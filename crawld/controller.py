@@ -360,7 +360,7 @@ class Controller:
         if (self.mode == "crawling" and self.grip.update(float(s.imu_angle[1]), self._new_cycle)
                 and not self.knee_lift):
             self._set_knee_lift(True)
-        al, ar, (k_left, k_right) = self._steer(dt)
+        al, ar, (k_left, k_right), sweep = self._steer(dt)
         if self.speed > 0:
             x_meas = None
             if cfg.feedback.measured:
@@ -370,7 +370,7 @@ class Controller:
             self.cpg.advance(dt, self.speed, x_meas)
         tick.crawl_command(self.cpg.x, self.cpg.y, self.posture, self._map, self._joints,
                            cfg.cpg.omega_swing * max(self.speed, 1e-3), cfg.cpg.mu, al, ar,
-                           k_left, k_right, self.engage, self.q_cmd, max_step, robot.LOWER,
+                           k_left, k_right, sweep, self.engage, self.q_cmd, max_step, robot.LOWER,
                            robot.UPPER, out)
 
     def _set_knee_lift(self, on: bool) -> None:
@@ -406,7 +406,8 @@ class Controller:
         return p * max(imu.window_cycles, math.ceil(imu.window_min_s / p - 1e-9))
 
     def _steer(self, dt: float):
-        """(al, ar, stride) for this tick: the closed yaw-rate loop, or the paper's eq 9 map."""
+        """(al, ar, stride, sweep) for this tick: the closed yaw-rate loop, or the paper's eq 9
+        map."""
         cfg, st = self.cfg, self.steering
         if cfg.turn.control == "open":
             return turning.open_loop(self.turn, cfg.extended, cfg.turn)
@@ -423,7 +424,8 @@ class Controller:
         else:  # not steering: keep the effort, start from the heading it has when steady
             st.retarget()
             st.rate_cmd, st.saturated = rate, False
-        return turning.allocate(st.u, cfg.extended, cfg.turn, self.speed)
+        return turning.allocate(st.u, cfg.extended, cfg.turn, self.speed,
+                                st.sweep_max(self.speed))
 
     def snapshot(self) -> dict:
         """Small JSON-able view for status and state (called off the control thread)."""

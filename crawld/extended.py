@@ -59,10 +59,13 @@ def joint_targets(
     al: float | None = None,
     ar: float | None = None,
     stride: tuple[float, float] = (1.0, 1.0),
+    sweep: float = 0.0,
 ) -> np.ndarray:
     """Body-order joint targets (rad) for cell states x, y (order LArm, RArm, LLeg, RLeg).
     al, ar: hip-roll amplitudes (eq 9; default cfg.hip_roll_amp); stride: (left, right)
-    multipliers of the pitch strokes (the `stride` turning method)."""
+    multipliers of the pitch strokes (the `stride` turning method); sweep: rad of ShoulderRoll
+    per unit x on both arms in the same sense (+ = left), so the hands sweep sideways in stance
+    and turn the body (the steering loop's actuator in the slow crawl, crawld.turning)."""
     q = posture.copy()
     k = np.asarray(stride, dtype=float)
     q[SHOULDER_PITCH] = posture[SHOULDER_PITCH] - cfg.shoulder_amp * k * x[ARM]
@@ -70,7 +73,7 @@ def joint_targets(
     lift = cfg.elbow_gain * elbow_gaussian(y[ARM], omega_swing, mu, cfg.gamma, cfg.tau)
     q[ELBOW_ROLL] = posture[ELBOW_ROLL] - SIDE * lift  # L bends negative, R positive
     q[SHOULDER_ROLL] = posture[SHOULDER_ROLL] + SIDE * cfg.shoulder_roll_amp * roll_signal(
-        x[ARM], y[ARM], cfg.shoulder_roll_phase, mu)
+        x[ARM], y[ARM], cfg.shoulder_roll_phase, mu) + sweep * x[ARM] / math.sqrt(mu)
     a = np.array([cfg.hip_roll_amp if al is None else al, cfg.hip_roll_amp if ar is None else ar])
     q[HIP_ROLL] = posture[HIP_ROLL] + SIDE * a * roll_signal(x[LEG], y[LEG], cfg.hip_roll_phase, mu)
     if cfg.knee_lift_roll or cfg.knee_lift_knee:

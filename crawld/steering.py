@@ -44,6 +44,7 @@ class Steering:
         self.cfg = cfg
         self.max_rate = Curve(cfg.max_rate_dps)  # max_rate_dps(cfg, speed), per tick
         self._gain = Curve(cfg.gain_by_speed)
+        self.sweep_max = Curve(cfg.sweep_max)  # rad of arm sweep at |u| = 1, by speed
         self.speed = 1.0  # the speed multiplier the loop steers at (its gains follow it)
         self.u_max = effort_max(cfg)
         self.ref = 0.0  # reference heading, ° (the estimator's frame)

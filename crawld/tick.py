@@ -94,7 +94,7 @@ def measured_x(q_meas, posture, p, idx, k_left, k_right, out):
 
 
 @njit(cache=True)
-def crawl_command(x, y, posture, p, idx, omega, mu, al, ar, k_left, k_right, engage,
+def crawl_command(x, y, posture, p, idx, omega, mu, al, ar, k_left, k_right, sweep, engage,
                   q_prev, max_step, lower, upper, out):
     """One crawling tick's joint command into out (must not be q_prev):
     q = extended.joint_targets(x, y, posture, …, omega, mu, al, ar, (k_left, k_right)),
@@ -122,7 +122,7 @@ def crawl_command(x, y, posture, p, idx, omega, mu, al, ar, k_left, k_right, eng
         out[j] = posture[j] - side * lift
         j = idx[SHOULDER_ROLL + s]
         out[j] = posture[j] + side * p[P_SHOULDER_ROLL_AMP] * _roll_signal(
-            xa, ya, p[P_SHOULDER_ROLL_PHASE], r)
+            xa, ya, p[P_SHOULDER_ROLL_PHASE], r) + sweep * xa / r
         j = idx[HIP_ROLL + s]
         out[j] = posture[j] + side * a * _roll_signal(xl, yl, p[P_HIP_ROLL_PHASE], r)
         if knee_on:
@@ -152,7 +152,7 @@ def warm_up(posture: np.ndarray, p: np.ndarray, idx: np.ndarray) -> None:
     n = posture.shape[0]
     out, x = np.zeros(n), np.zeros(4)
     measured_x(posture, posture, p, idx, 1.0, 1.0, x)
-    crawl_command(x, x, posture, p, idx, 1.0, 1.0, 0.0, 0.0, 1.0, 1.0, 1.0, posture, out,
+    crawl_command(x, x, posture, p, idx, 1.0, 1.0, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0, posture, out,
                   robot.LOWER, robot.UPPER, out)
     limit(posture, posture, out, robot.LOWER, robot.UPPER, out)
 

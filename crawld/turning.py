@@ -5,7 +5,8 @@ Open loop (`turn.control = "open"`, the paper's): turn ∈ [−1, 1] is the effo
 `turn.method`: `hiproll` — different hip-roll amplitudes on the two sides (eq 9); `stride` —
 shorter pitch strokes (ShoulderPitch, HipPitch) on the inner side; `both` — the two together.
 Closed loop (crawld.steering): the effort |u| ≤ 1 moves Al/Ar, and beyond 1 the inner strokes
-shorten as well, where hip roll alone cannot reach the rate (`allocate`).
+shorten as well, where hip roll alone cannot reach the rate; in the slow crawl, which neither
+turns, the arms also sweep sideways in stance (`allocate`).
 docs/gait.md has the measured turn rates of each.
 """
 
@@ -43,10 +44,12 @@ def effort_max(cfg: TurnConfig) -> float:
     return 1.0 + (cfg.stride_max / cfg.stride_gain if cfg.stride_gain > 0 else 0.0)
 
 
-def allocate(u: float, ext: ExtendedConfig, cfg: TurnConfig, speed: float = 1.0):
-    """Closed-loop effort u → (al, ar, stride): hip roll first (eq 9, |Al − Ar| = diff_max·|u|
-    split evenly about hip_roll_amp), then stride asymmetry (not below turn.stride_min_speed,
-    where it does not steer)."""
+def allocate(u: float, ext: ExtendedConfig, cfg: TurnConfig, speed: float = 1.0,
+             sweep_max: float = 0.0):
+    """Closed-loop effort u → (al, ar, stride, sweep): hip roll first (eq 9, |Al − Ar| =
+    diff_max·|u| split evenly about hip_roll_amp), then stride asymmetry (not below
+    turn.stride_min_speed, where it does not steer); the arms' sideways sweep sweep_max·u
+    (turn.sweep_max at this speed: the slow crawl, which neither of the others turns)."""
     hr = max(-1.0, min(1.0, u))
     # split about the straight amplitude, Al + Ar constant: taking it all from the inner side
     # (as the open-loop map does) lowers the mean sway, and the limit cycle blurs (Fig 9 pitch
@@ -56,13 +59,13 @@ def allocate(u: float, ext: ExtendedConfig, cfg: TurnConfig, speed: float = 1.0)
     al, ar = base - half, base + half
     extra = max(0.0, abs(u) - 1.0) * cfg.stride_gain
     top = cfg.stride_max if speed >= cfg.stride_min_speed else 0.0
-    return al, ar, _shorten(u, min(extra, top))
+    return al, ar, _shorten(u, min(extra, top)), sweep_max * hr
 
 
 def open_loop(turn: float, ext: ExtendedConfig, cfg: TurnConfig):
-    """The paper's eq 9 mapping: (al, ar, stride) straight from turn."""
+    """The paper's eq 9 mapping: (al, ar, stride, sweep 0) straight from turn."""
     al, ar = hip_roll_amplitudes(turn, ext, cfg)
-    return al, ar, stride_factors(turn, cfg)
+    return al, ar, stride_factors(turn, cfg), 0.0
 
 
 def rol(al: float, ar: float) -> float:

@@ -121,16 +121,26 @@ def test_an_unreachable_rate_is_reported_saturated_and_does_not_wind_up():
 
 def test_allocate_splits_hip_roll_about_the_straight_amplitude_then_shortens_the_inner_stride():
     ext, cfg = ExtendedConfig(), TurnConfig()
-    al, ar, stride = turning.allocate(0.5, ext, cfg)  # left: the left sways less
+    al, ar, stride, sweep = turning.allocate(0.5, ext, cfg)  # left: the left sways less
     assert al < ext.hip_roll_amp < ar and stride == (1.0, 1.0)
     assert al + ar == pytest.approx(2 * ext.hip_roll_amp)  # the mean sway, so the Fig 9 cycle, kept
     assert ar - al == pytest.approx(0.5 * cfg.diff_max)
-    al, ar, stride = turning.allocate(-turning.effort_max(cfg), ext, cfg)
+    al, ar, stride, sweep = turning.allocate(-turning.effort_max(cfg), ext, cfg)
     assert al - ar == pytest.approx(cfg.diff_max)
     assert stride == pytest.approx((1.0, 1.0 - cfg.stride_max))
     # near the paper's bound the split shrinks: both amplitudes stay inside [0, 0.25]
-    al, ar, _ = turning.allocate(1.0, ExtendedConfig(hip_roll_amp=0.24), TurnConfig(diff_max=0.2))
+    al, ar, _, _ = turning.allocate(1.0, ExtendedConfig(hip_roll_amp=0.24), TurnConfig(diff_max=0.2))
     assert 0.0 <= al <= ar <= 0.25
+
+
+def test_the_slow_crawl_sweeps_its_arms_toward_the_turn_and_the_faster_crawl_does_not():
+    ext, cfg = ExtendedConfig(), TurnConfig()
+    sweep = steering.Steering(cfg).sweep_max
+    assert sweep(0.3) > 0.0 and sweep(1.0) == 0.0
+    assert turning.allocate(0.6, ext, cfg, 0.3, sweep(0.3))[3] == pytest.approx(0.6 * sweep(0.3))
+    assert turning.allocate(-3.0, ext, cfg, 0.3, sweep(0.3))[3] == pytest.approx(-sweep(0.3))
+    assert turning.allocate(0.6, ext, cfg, 1.0, sweep(1.0))[3] == 0.0
+    assert turning.open_loop(1.0, ext, cfg)[3] == 0.0  # the paper's eq 9 map has no sweep
 
 
 def test_max_rate_follows_the_documented_curve_or_a_constant():

@@ -40,13 +40,15 @@ def extended_configs(draw, gaussians: bool = True):
 
 @st.composite
 def ticks(draw, gaussians: bool = True):
-    """A crawling tick's inputs: cells, posture, config, ω, μ, Al/Ar, stride, engage, q_prev."""
+    """A crawling tick's inputs: cells, posture, config, ω, μ, Al/Ar, stride, arm sweep, engage,
+    q_prev."""
     return dict(
         x=draw(cells), y=draw(cells),
         posture=posture.crawl() + draw(joint_vectors) * 0.2,
         cfg=draw(extended_configs(gaussians)), omega=draw(st.floats(0.01, 40.0)),
         mu=draw(st.floats(0.1, 4.0)), al=draw(st.floats(0.0, 0.25)), ar=draw(st.floats(0.0, 0.25)),
         stride=(draw(st.floats(0.0, 1.0)), draw(st.floats(0.0, 1.0))),
+        sweep=draw(st.one_of(st.just(0.0), st.floats(-0.2, 0.2))),
         engage=draw(st.one_of(st.just(1.0), st.floats(0.0, 1.0))),
         q_prev=draw(joint_vectors), scale=draw(st.floats(0.01, 1.0)))
 
@@ -54,7 +56,7 @@ def ticks(draw, gaussians: bool = True):
 def readable(t) -> np.ndarray:
     """The tick as controller.py computed it before the kernel: pure functions in NumPy."""
     q = extended.joint_targets(t["x"], t["y"], t["posture"], t["cfg"], t["omega"], t["mu"],
-                               t["al"], t["ar"], t["stride"])
+                               t["al"], t["ar"], t["stride"], t["sweep"])
     q = t["posture"] + t["engage"] * (q - t["posture"])
     return safety.limit(q, t["q_prev"], safety.slew_step(DT, t["scale"]))
 
@@ -62,7 +64,7 @@ def readable(t) -> np.ndarray:
 def compiled(t) -> np.ndarray:
     out = np.full(N, np.nan)
     tick.crawl_command(t["x"], t["y"], t["posture"], tick.map_params(t["cfg"]), JOINTS,
-                       t["omega"], t["mu"], t["al"], t["ar"], *t["stride"], t["engage"],
+                       t["omega"], t["mu"], t["al"], t["ar"], *t["stride"], t["sweep"], t["engage"],
                        t["q_prev"], safety.slew_step(DT, t["scale"]), robot.LOWER, robot.UPPER,
                        out)
     return out
@@ -126,7 +128,7 @@ def test_a_nan_target_stays_nan_so_the_protocol_refuses_it():
 def test_the_defaults_crawl_through_the_kernel_as_through_the_readable_map():
     """A whole default gait cycle on the unit circle, the engage ramp included."""
     t = dict(posture=posture.crawl(), cfg=ExtendedConfig(), omega=13.734, mu=1.0, al=0.141,
-             ar=0.141, stride=(1.0, 1.0), scale=1.0)
+             ar=0.141, stride=(1.0, 1.0), sweep=0.0, scale=1.0)
     q_prev = posture.crawl().copy()
     for k, theta in enumerate(np.linspace(0, 2 * math.pi, 200)):
         phases = theta + np.array([0.0, math.pi, math.pi, 0.0])
