@@ -70,11 +70,22 @@ def rot_z(a: float) -> np.ndarray:
 
 def rotation_vector(r: np.ndarray) -> np.ndarray:
     """Axis × angle (rad) of the rotation matrix r (the log map), for angles below π."""
-    c = min(1.0, max(-1.0, (np.trace(r) - 1.0) / 2.0))
+    return np.array(rotation_vector3(r))
+
+
+def rotation_vector3(r: np.ndarray) -> tuple[float, float, float]:
+    """rotation_vector as three floats, for a caller per control period: plain float arithmetic
+    (the same operations, in the same order, as on arrays), numpy's arccos and sin kept (they
+    need not round as the math module's do)."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r.tolist()
+    c = min(1.0, max(-1.0, (r00 + r11 + r22 - 1.0) / 2.0))
     angle = float(np.arccos(c))
-    v = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]]) / 2.0
-    s = np.sin(angle)
-    return v * (angle / s) if s > 1e-9 else v
+    x, y, z = (r21 - r12) / 2.0, (r02 - r20) / 2.0, (r10 - r01) / 2.0
+    s = float(np.sin(angle))
+    if s <= 1e-9:
+        return x, y, z
+    k = angle / s
+    return x * k, y * k, z * k
 
 
 def _t(p=(0.0, 0.0, 0.0), r: np.ndarray | None = None) -> np.ndarray:
