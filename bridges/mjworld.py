@@ -29,6 +29,7 @@ from crawld.config import Config
 SERVO_ERROR_RAD = 0.02  # full effort at this position error
 ARMATURE = 0.005  # kg·m², reflected motor inertia per joint
 SERVO_DAMPING_RATIO = 3.0  # of the servo on the armature alone (docs/gait.md: 1 wobbles)
+_ZERO = np.zeros(1)  # the hands' speed, gathered by _joints
 # the free base, as URDF: MuJoCo's URDF import makes a floating joint a free joint
 _FREE_BASE = ('<link name="world"/><joint name="base" type="floating"><parent link="world"/>'
               '<child link="torso"/></joint>\n')
@@ -100,6 +101,18 @@ class MjWorld(World):
         self._qadr = np.array([m.jnt_qposadr[m.joint(robot.NAMES[i]).id] for i in self._sim])
         self._vadr = np.array([m.jnt_dofadr[m.joint(robot.NAMES[i]).id] for i in self._sim])
         self._vel6 = np.zeros(6)
+        # views into MjData (its arrays stay put): attribute lookups cost per period
+        d = self.data
+        self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
+        self._xpos, self._xquat = d.xpos[self._torso], d.xquat[self._torso]
+        self._xmat = d.xmat[self._torso].reshape(3, 3)
+        self._geom_link = (m.geom_bodyid - 1).tolist()  # link index (link_names) of each geom
+        # _joints gathers from [qpos, qvel, Body-order targets, 0]: the hands echo their target
+        hands = np.setdiff1d(np.arange(robot.N_JOINTS), self._sim)
+        goal, zero = m.nq + m.nv, m.nq + m.nv + robot.N_JOINTS
+        self._q_from, self._dq_from = np.empty((2, robot.N_JOINTS), dtype=int)
+        self._q_from[self._sim], self._q_from[hands] = self._qadr, goal + hands
+        self._dq_from[self._sim], self._dq_from[hands] = m.nq + self._vadr, zero
 
     def _place(self, z: float, pitch: float, q0: np.ndarray) -> None:
         d = self.data
@@ -109,10 +122,11 @@ class MjWorld(World):
         d.qvel[:] = 0.0
         mujoco.mj_forward(self.model, d)
 
-    def _motors(self, ref: np.ndarray, force: np.ndarray) -> None:
-        self.data.ctrl[:] = ref
-        self.model.actuator_forcerange[:, 0] = -force
-        self.model.actuator_forcerange[:, 1] = force
+    def _motors(self, ref: np.ndarray, force: np.ndarray | None) -> None:
+        self._ctrl[:] = ref
+        if force is not None:
+            self.model.actuator_forcerange[:, 0] = -force
+            self.model.actuator_forcerange[:, 1] = force
 
     def _advance(self, k: int) -> None:
         m, d = self.model, self.data
@@ -137,23 +151,27 @@ class MjWorld(World):
         # and velocities of the torso to the same instant as the joints
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comVel(m, d)
-        pos, r = d.xpos[b].copy(), d.xmat[b].reshape(3, 3).copy()
-        w, x, y, z = d.xquat[b]
+        pos, r = self._xpos.tolist(), self._xmat.copy()
+        w, x, y, z = self._xquat.tolist()
         # XBODY: the velocity at the torso frame's origin (BODY would be at its centre of mass)
         mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, b, self._vel6, 0)
-        w_world, v = self._vel6[:3].copy(), self._vel6[3:]
-        return pos, np.array([x, y, z, w]), r, imu_velocity(pos, r, pos, v, w_world), w_world
+        wx, wy, wz, vx, vy, vz = self._vel6.tolist()
+        return pos, (x, y, z, w), r, imu_velocity(pos, r, pos, (vx, vy, vz), (wx, wy, wz))
 
     def _joints(self):
-        return self.data.qpos[self._qadr], self.data.qvel[self._vadr]
+        # one gather per vector (numpy calls, not the maths, are the cost at this size)
+        src = np.concatenate((self._qpos, self._qvel, self._goal, _ZERO))
+        return src[self._q_from], src[self._dq_from]
 
     def _imu_angle(self) -> np.ndarray:
-        r = self._state[2]  # ZYX Euler angles, as PyBullet's getEulerFromQuaternion
-        return np.array([math.atan2(r[2, 1], r[2, 2]), math.asin(max(-1.0, min(1.0, -r[2, 0]))),
-                         math.atan2(r[1, 0], r[0, 0])])
+        # ZYX Euler angles, as PyBullet's getEulerFromQuaternion
+        (r00, _, _), (r10, _, _), (r20, r21, r22) = self._state[2].tolist()
+        return np.array([math.atan2(r21, r22), math.asin(max(-1.0, min(1.0, -r20))),
+                         math.atan2(r10, r00)])
 
     def _contacts(self):
         # every contact is robot–floor (the robot does not collide with itself), the floor the
-        # lower geom id: the robot's geom is geom[:, 1]
-        c = self.data.contact
-        return (self.model.geom_bodyid[c.geom[:, 1][c.dist <= CONTACT_DISTANCE]] - 1).tolist()
+        # lower geom id: the robot's geom is geom[:, 1]; a handful: plain Python over lists
+        c, link = self.data.contact, self._geom_link
+        return [link[g] for (_, g), dist in zip(c.geom.tolist(), c.dist.tolist())
+                if dist <= CONTACT_DISTANCE]

@@ -77,6 +77,7 @@ class SimWorld(World):
         # Body-order positions of the simulated joints and their PyBullet indices
         self._sim = np.array([i for i, n in enumerate(robot.NAMES) if n in by_name])
         self._bidx = [by_name[robot.NAMES[i]] for i in self._sim]
+        self._sim_list = self._sim.tolist()
         self._kp = [self.cfg.sim.kp] * len(self._bidx)
         self._kd = [self.cfg.sim.kd] * len(self._bidx)
         self._zero = [0.0] * len(self._bidx)
@@ -89,12 +90,14 @@ class SimWorld(World):
         for i, j in zip(self._sim, self._bidx):
             p.resetJointState(self.body, j, float(q0[i]), 0.0, physicsClientId=c)
 
-    def _motors(self, ref: np.ndarray, force: np.ndarray) -> None:
+    def _motors(self, ref: np.ndarray, force: np.ndarray | None) -> None:
+        if force is not None:
+            self._forces = force.tolist()
         # force 0 under POSITION_CONTROL caps the motor impulse at 0: the joint is limp
         p.setJointMotorControlArray(
             self.body, self._bidx, p.POSITION_CONTROL,
             targetPositions=ref.tolist(), targetVelocities=self._zero,
-            forces=force.tolist(), positionGains=self._kp, velocityGains=self._kd,
+            forces=self._forces, positionGains=self._kp, velocityGains=self._kd,
             physicsClientId=self._cid)
 
     def _advance(self, k: int) -> None:
@@ -124,12 +127,14 @@ class SimWorld(World):
         v, w = p.getBaseVelocity(body, physicsClientId=c)
         pos, orn = p.multiplyTransforms(com, orn, *self._inertial_inv)
         r = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
-        w = np.array(w)
-        return np.array(pos), np.array(orn), r, imu_velocity(pos, r, com, v, w), w
+        return pos, orn, r, imu_velocity(pos, r, com, v, w)
 
     def _joints(self):
         states = p.getJointStates(self.body, self._bidx, physicsClientId=self._cid)
-        return [s[0] for s in states], [s[1] for s in states]
+        q, dq = self._goal.tolist(), [0.0] * robot.N_JOINTS  # the hands echo their target
+        for i, s in zip(self._sim_list, states):
+            q[i], dq[i] = s[0], s[1]
+        return np.array(q), np.array(dq)
 
     def _imu_angle(self) -> np.ndarray:
         return np.array(p.getEulerFromQuaternion(self._state[1]))  # AngleX, AngleY, AngleZ

@@ -56,6 +56,13 @@ def check_vector(name: str, v, lo: float | None = None, hi: float | None = None)
     return a
 
 
+def _normals(rng: np.random.Generator):
+    """The generator's standard normals one by one, drawn 768 at a time: the same sequence as
+    three per control period, without paying a draw every period."""
+    while True:
+        yield from rng.standard_normal(768).tolist()
+
+
 def spawn_pose(q0: np.ndarray) -> tuple[float, float]:
     """(height, pitch) of the torso frame that puts fists and knee pads just on the plane, the
     torso pitched so that both pairs touch together."""
@@ -77,12 +84,14 @@ def spawn_pose(q0: np.ndarray) -> tuple[float, float]:
     return -min(heights(pitch)) + 0.002, pitch
 
 
-def imu_velocity(pos, r, com, v, w) -> np.ndarray:
-    """World velocity of the accelerometer from the velocity v of point com and the rate w."""
-    lever = np.asarray(pos) + r @ IMU_OFFSET - com
-    return np.asarray(v) + (w[1] * lever[2] - w[2] * lever[1],
-                            w[2] * lever[0] - w[0] * lever[2],
-                            w[0] * lever[1] - w[1] * lever[0])
+def imu_velocity(pos, r, com, v, w) -> tuple[float, float, float]:
+    """World velocity of the accelerometer from the velocity v of point com and the rate w
+    (three floats each; r the torso rotation matrix). Plain floats, as this runs every control
+    period; numpy's matmul kept (it fuses multiply-adds: plain floats would round differently)."""
+    ox, oy, oz = (r @ IMU_OFFSET).tolist()
+    lx, ly, lz = pos[0] + ox - com[0], pos[1] + oy - com[1], pos[2] + oz - com[2]
+    wx, wy, wz = w
+    return v[0] + (wy * lz - wz * ly), v[1] + (wz * lx - wx * lz), v[2] + (wx * ly - wy * lx)
 
 
 class World:
@@ -91,10 +100,12 @@ class World:
 
     An engine implements: _build() (a fresh world with the robot loaded; sets self._sim, the
     Body-order indices it simulates, and self.link_names, torso first), _place(z, pitch, q0),
-    _motors(ref, force) for the simulated joints, _advance(k) physics steps (applying
-    self._push_force to the torso while self._push_steps > 0, counting it down),
-    _base_state() → (position, quaternion xyzw, rotation, accelerometer velocity, rate),
-    _joints() → (q, dq) of the simulated joints, _imu_angle(), _contacts() → link indices;
+    _motors(ref, force) for the simulated joints (force None: unchanged since the last call),
+    _advance(k) physics steps (applying self._push_force to the torso while
+    self._push_steps > 0, counting it down), _base_state() → (position, quaternion xyzw,
+    rotation matrix, accelerometer velocity; the vectors as three or four floats), _joints() →
+    (q, dq) in Body order (the hands echo self._goal, at speed 0), _imu_angle(), _contacts() →
+    link indices;
     physics(n): n bare engine steps, nothing else (the baseline of `crawld bench sim`)."""
 
     engine = ""
@@ -104,6 +115,7 @@ class World:
         self.seed = cfg.sim.seed
         self.dt = 1.0 / cfg.sim.physics_hz
         self.control_dt = 1.0 / cfg.sim.control_hz
+        self._chunk = max(1, round(self.control_dt / self.dt))  # physics steps per period
 
     # -- lifecycle -------------------------------------------------------------------------
 
@@ -120,10 +132,12 @@ class World:
         self._push_force = (0.0, 0.0, 0.0)
         self._push_steps = 0
         self._acc = np.array([0.0, 0.0, GRAVITY])
-        self._gyro = np.zeros(3)
-        self._gyro_rng = np.random.default_rng([self.seed, 1])  # its own stream: same physics
-        self._gyro_bias = np.full(3, math.radians(sim.gyro_bias_dps))
+        self._gyro = (0.0, 0.0, 0.0)
+        self._gyro_noise = _normals(np.random.default_rng([self.seed, 1]))  # its own stream
+        self._gyro_bias = math.radians(sim.gyro_bias_dps)  # the same on each axis
         self._stiffness = np.ones(robot.N_JOINTS)
+        self._stiffness_in = b""  # none accepted yet: the new world gets its motor force
+        self._limit_key = None
         crawl = crawl_posture_vector()
         jitter = np.random.default_rng(self.seed).uniform(-1, 1, robot.N_JOINTS)
         q0 = robot.clip_to_limits(crawl + sim.spawn_jitter * jitter)
@@ -147,11 +161,20 @@ class World:
         """Position targets (clipped to NAO's limits) with motor force = effort × stiffness;
         stiffness 0 leaves the joint limp. The motors are driven from the next step() on."""
         q = robot.clip_to_limits(check_vector("q_target", q_target))
-        s = check_vector("stiffness", stiffness, 0.0, 1.0).copy()
+        s = np.asarray(stiffness, dtype=float)
+        # the stiffness seldom changes: bit for bit the last one accepted, it is valid and sent
+        changed = s.shape != (robot.N_JOINTS,) or s.tobytes() != self._stiffness_in
+        if changed:
+            s = check_vector("stiffness", s, 0.0, 1.0)
         if speed_limit is not None and not (0 < speed_limit <= 1 and math.isfinite(speed_limit)):
             raise ValueError(f"speed_limit: {speed_limit} outside (0, 1]")
-        q[R_HYP], s[R_HYP] = q[L_HYP], s[L_HYP]  # one motor drives both HipYawPitch joints
-        self._goal, self._stiffness = q, s
+        q[R_HYP] = q[L_HYP]  # one motor drives both HipYawPitch joints
+        self._goal = q
+        if changed:
+            self._stiffness_in = s.tobytes()
+            s = s.copy()
+            s[R_HYP] = s[L_HYP]
+            self._stiffness, self._force = s, None  # drive() sends the new force
         self._speed = 1.0 if speed_limit is None else speed_limit
         self._dirty = True
 
@@ -161,11 +184,16 @@ class World:
         the joint's max velocity × seconds, as NAO's servos cannot go faster."""
         if not self._dirty and np.array_equal(self._ref, self._goal):
             return
-        limit = self._speed * robot.VELOCITY * seconds
-        self._ref = self._ref + np.clip(self._goal - self._ref, -limit, limit)
+        if self._limit_key != (self._speed, seconds):  # the same every period: computed once
+            limit = self._speed * robot.VELOCITY * seconds
+            self._limit, self._limit_key = (-limit, limit), (self._speed, seconds)
+        lo, hi = self._limit
+        self._ref = self._ref + np.minimum(np.maximum(self._goal - self._ref, lo), hi)  # clip
         self._dirty = False
-        sim = self._sim
-        self._motors(self._ref[sim], robot.EFFORT[sim] * self._stiffness[sim])
+        sim, force = self._sim, None
+        if self._force is None:
+            force = self._force = robot.EFFORT[sim] * self._stiffness[sim]
+        self._motors(self._ref[sim], force)
 
     def push(self, force_xyz, duration: float) -> None:
         """World-frame force (N) on the torso centre of mass for the next `duration` seconds."""
@@ -184,23 +212,27 @@ class World:
             raise ValueError(f"seconds: {seconds} must be >= 0")
         if n == 0:
             return
-        chunk = max(1, round(self.control_dt / self.dt))  # physics steps per control period
+        chunk = self._chunk
         for first in range(0, n, chunk):
             k = min(chunk, n - first)
             self.drive(k * self.dt)
             self._advance(k)
         self.steps += n
-        v0, r0 = self._state[3], self._state[2]
+        r0, v0 = self._state[2:]
         self._state = self._base_state()
+        r, v = self._state[2:]
+        t = n * self.dt
         # accelerometer: mean acceleration over the steps, as specific force in the torso frame
-        a = (self._state[3] - v0) / (n * self.dt)
-        a[2] += GRAVITY
-        self._acc = self._state[2].T @ a
+        # (plain floats for the 3-vectors: small numpy operations cost more than the maths)
+        self._acc = r.T @ np.array(((v[0] - v0[0]) / t, (v[1] - v0[1]) / t,
+                                    (v[2] - v0[2]) / t + GRAVITY))
         # gyroscope: the mean body rate over the steps (a real gyro is band-limited: sampling
         # the instantaneous rate would alias the impacts), plus bias and white noise
-        noise = math.radians(self.cfg.sim.gyro_noise_dps)
-        self._gyro = (kin.rotation_vector(r0.T @ self._state[2]) / (n * self.dt)
-                      + self._gyro_bias + noise * self._gyro_rng.standard_normal(3))
+        noise, bias = math.radians(self.cfg.sim.gyro_noise_dps), self._gyro_bias
+        x, y, w = kin.rotation_vector3(r0.T @ r)
+        z = self._gyro_noise
+        self._gyro = (x / t + bias + noise * next(z), y / t + bias + noise * next(z),
+                      w / t + bias + noise * next(z))
 
     # -- state -----------------------------------------------------------------------------
 
@@ -210,7 +242,7 @@ class World:
 
     def torso_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Torso frame in the world: position xyz, quaternion xyzw (not the inertial frame)."""
-        return self._state[0].copy(), self._state[1].copy()
+        return np.array(self._state[0]), np.array(self._state[1])
 
     def base_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """The torso pose read from the engine now (torso_pose is the one of the last step)."""
@@ -223,9 +255,7 @@ class World:
 
     def sensors(self) -> Sensor:
         """One sample. seq, stamp_ns and ack are left 0 for the caller."""
-        q = self._goal.copy()  # the fixed hands echo their target
-        dq = np.zeros(robot.N_JOINTS)
-        q[self._sim], dq[self._sim] = self._joints()
+        q, dq = self._joints()
         pos, orn = self._state[0], self._state[1]
         contacts = 0
         for i in self._contacts():
@@ -233,5 +263,5 @@ class World:
         return Sensor(
             seq=0, stamp_ns=0, sim_time=self.sim_time, ack=0, q=q, dq=dq,
             stiffness=self._stiffness.copy(), imu_angle=self._imu_angle(),
-            gyro=self._gyro.copy(), acc=self._acc.copy(), contacts=contacts,
-            pose=np.concatenate([pos, orn]), pose_valid=True)
+            gyro=np.array(self._gyro), acc=self._acc.copy(), contacts=contacts,
+            pose=np.array((*pos, *orn)), pose_valid=True)

@@ -126,7 +126,13 @@ def test_same_seed_and_commands_give_bit_identical_sensors_also_after_reset(engi
 @pytest.mark.parametrize("call, field", [
     (lambda w: w.apply(np.zeros(25), ONE), "q_target"),
     (lambda w: w.apply(np.full(robot.N_JOINTS, np.nan), ONE), "q_target"),
+    (lambda w: w.apply(np.full(robot.N_JOINTS, -np.inf), ONE), "q_target"),
     (lambda w: w.apply(crawl_posture_vector(), ONE * 1.5), "stiffness"),
+    # the bytes of an accepted stiffness, in the wrong shape; NaN after an accepted one
+    (lambda w: (w.apply(crawl_posture_vector(), ONE), w.apply(crawl_posture_vector(),
+                                                              ONE.reshape(2, 13))), "stiffness"),
+    (lambda w: (w.apply(crawl_posture_vector(), ONE), w.apply(crawl_posture_vector(),
+                                                              ONE * np.nan)), "stiffness"),
     (lambda w: w.apply(crawl_posture_vector(), ONE, 0.0), "speed_limit"),
     (lambda w: w.push([1.0, 2.0], 0.1), "force"),
     (lambda w: w.step(-1.0), "seconds"),
@@ -135,3 +141,19 @@ def test_same_seed_and_commands_give_bit_identical_sensors_also_after_reset(engi
 def test_bad_input_is_refused_with_the_field_named(world, call, field):
     with pytest.raises(ValueError, match=field):
         call(world)
+
+
+def test_mujoco_servo_force_range_follows_stiffness_changes_and_reset():
+    """apply() sends the stiffness only when it changed: a change, a repeat and a reset."""
+    w = make_world("mujoco", Config(), seed=0)
+    try:
+        full = w.model.actuator_forcerange.copy()
+        q = crawl_posture_vector()
+        for s, expected in ((0.5, 0.5), (0.5, 0.5), (1.0, 1.0), (0.25, 0.25)):
+            w.apply(q, ONE * s)
+            w.step(0.01)
+            assert np.array_equal(w.model.actuator_forcerange, full * expected)
+        w.reset()
+        assert np.array_equal(w.model.actuator_forcerange, full)
+    finally:
+        w.close()
