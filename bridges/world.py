@@ -48,10 +48,10 @@ def check_vector(name: str, v, lo: float | None = None, hi: float | None = None)
     if a.shape != (robot.N_JOINTS,):
         raise ValueError(f"{name}: expected {robot.N_JOINTS} values in Body order, "
                          f"got shape {a.shape}")
-    least, most = float(a.min()), float(a.max())  # NaN propagates through both: two reductions
-    if not (math.isfinite(least) and math.isfinite(most)):
+    values = a.tolist()  # 26 floats: plain Python is cheaper than numpy reductions
+    if not all(map(math.isfinite, values)):
         raise ValueError(f"{name}: NaN or inf")
-    if lo is not None and (least < lo or most > hi):
+    if lo is not None and (min(values) < lo or max(values) > hi):
         raise ValueError(f"{name}: values must lie in {lo}..{hi}")
     return a
 
