@@ -96,16 +96,15 @@ class MjWorld(World):
         m = self.model = self._spec().compile()
         self.data = mujoco.MjData(m)
         self.link_names = [m.body(b).name for b in range(1, m.nbody)]  # torso first
-        self._torso = 1
+        self._torso = b = 1
         assert mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor") == 0  # see _contacts
         self._qadr = np.array([m.jnt_qposadr[m.joint(robot.NAMES[i]).id] for i in self._sim])
         self._vadr = np.array([m.jnt_dofadr[m.joint(robot.NAMES[i]).id] for i in self._sim])
-        self._vel6 = np.zeros(6)
         # views into MjData (its arrays stay put): attribute lookups cost per period
         d = self.data
         self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
-        self._xpos, self._xquat = d.xpos[self._torso], d.xquat[self._torso]
-        self._xmat = d.xmat[self._torso].reshape(3, 3)
+        self._xpos, self._xquat, self._xmat = d.xpos[b], d.xquat[b], d.xmat[b].reshape(3, 3)
+        self._cvel, self._com = d.cvel[b], d.subtree_com[m.body_rootid[b]]
         self._geom_link = (m.geom_bodyid - 1).tolist()  # link index (link_names) of each geom
         # _joints gathers from [qpos, qvel, Body-order targets, 0]: the hands echo their target
         hands = np.setdiff1d(np.arange(robot.N_JOINTS), self._sim)
@@ -146,17 +145,21 @@ class MjWorld(World):
         mujoco.mj_step(self.model, self.data, n)
 
     def _base_state(self):
-        m, d, b = self.model, self.data, self._torso
+        m, d = self.model, self.data
         # mj_step leaves positions at the new time and the frames at the old: bring the frames
         # and velocities of the torso to the same instant as the joints
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comVel(m, d)
         pos, r = self._xpos.tolist(), self._xmat.copy()
         w, x, y, z = self._xquat.tolist()
-        # XBODY: the velocity at the torso frame's origin (BODY would be at its centre of mass)
-        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, b, self._vel6, 0)
-        wx, wy, wz, vx, vy, vz = self._vel6.tolist()
-        return pos, (x, y, z, w), r, imu_velocity(pos, r, pos, (vx, vy, vz), (wx, wy, wz))
+        # the velocity at the torso frame's origin from cvel (rate; velocity at the subtree's
+        # centre of mass), as mj_objectVelocity(XBODY, world frame) computes it, bit for bit,
+        # without the cost of the call: v − (origin − com) × rate
+        wx, wy, wz, lx, ly, lz = self._cvel.tolist()
+        cx, cy, cz = self._com.tolist()
+        dx, dy, dz = pos[0] - cx, pos[1] - cy, pos[2] - cz
+        v = lx - (dy * wz - dz * wy), ly - (dz * wx - dx * wz), lz - (dx * wy - dy * wx)
+        return pos, (x, y, z, w), r, imu_velocity(pos, r, pos, v, (wx, wy, wz))
 
     def _joints(self):
         # one gather per vector (numpy calls, not the maths, are the cost at this size)

@@ -157,3 +157,27 @@ def test_mujoco_servo_force_range_follows_stiffness_changes_and_reset():
         assert np.array_equal(w.model.actuator_forcerange, full)
     finally:
         w.close()
+
+
+def test_mujoco_torso_velocity_is_mj_object_velocity_bit_for_bit():
+    """MjWorld computes the torso origin's velocity from cvel itself (the call costs more than
+    the maths): it must stay what mj_objectVelocity returns, through a push and a crawl."""
+    import mujoco
+
+    from bridges.world import imu_velocity
+
+    w = make_world("mujoco", Config(), seed=0)
+    try:
+        vel, base = np.zeros(6), crawl_posture_vector()
+        for k in range(60):
+            if k == 20:
+                w.push([20.0, -10.0, 5.0], 0.1)
+            q = base.copy()
+            q[I["LShoulderPitch"]] += 0.2 * np.sin(0.2 * k)
+            w.apply(q, ONE)
+            w.step(0.01)
+            pos, _, r, v = w._base_state()
+            mujoco.mj_objectVelocity(w.model, w.data, mujoco.mjtObj.mjOBJ_XBODY, 1, vel, 0)
+            assert v == imu_velocity(pos, r, pos, vel[3:].tolist(), vel[:3].tolist())
+    finally:
+        w.close()
