@@ -229,10 +229,10 @@ class World:
         # gyroscope: the mean body rate over the steps (a real gyro is band-limited: sampling
         # the instantaneous rate would alias the impacts), plus bias and white noise
         noise, bias = math.radians(self.cfg.sim.gyro_noise_dps), self._gyro_bias
-        x, y, w = kin.rotation_vector3(r0.T @ r)
-        z = self._gyro_noise
-        self._gyro = (x / t + bias + noise * next(z), y / t + bias + noise * next(z),
-                      w / t + bias + noise * next(z))
+        rx, ry, rz = kin.rotation_vector3(r0.T @ r)
+        e = self._gyro_noise
+        self._gyro = (rx / t + bias + noise * next(e), ry / t + bias + noise * next(e),
+                      rz / t + bias + noise * next(e))
 
     # -- state -----------------------------------------------------------------------------
 

@@ -82,10 +82,10 @@ def rotation_vector3(r: np.ndarray) -> tuple[float, float, float]:
     angle = float(np.arccos(c))
     x, y, z = (r21 - r12) / 2.0, (r02 - r20) / 2.0, (r10 - r01) / 2.0
     s = float(np.sin(angle))
-    if s <= 1e-9:
-        return x, y, z
-    k = angle / s
-    return x * k, y * k, z * k
+    if s > 1e-9:
+        k = angle / s
+        return x * k, y * k, z * k
+    return x, y, z
 
 
 def _t(p=(0.0, 0.0, 0.0), r: np.ndarray | None = None) -> np.ndarray:
