@@ -29,6 +29,7 @@ from crawld.config import Config
 SERVO_ERROR_RAD = 0.02  # full effort at this position error
 ARMATURE = 0.005  # kg·m², reflected motor inertia per joint
 SERVO_DAMPING_RATIO = 3.0  # of the servo on the armature alone (docs/gait.md: 1 wobbles)
+_ZERO = np.zeros(1)  # the hands' speed, gathered by _joints
 # the free base, as URDF: MuJoCo's URDF import makes a floating joint a free joint
 _FREE_BASE = ('<link name="world"/><joint name="base" type="floating"><parent link="world"/>'
               '<child link="torso"/></joint>\n')
@@ -95,11 +96,22 @@ class MjWorld(World):
         m = self.model = self._spec().compile()
         self.data = mujoco.MjData(m)
         self.link_names = [m.body(b).name for b in range(1, m.nbody)]  # torso first
-        self._torso = 1
+        self._torso = b = 1
         assert mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor") == 0  # see _contacts
         self._qadr = np.array([m.jnt_qposadr[m.joint(robot.NAMES[i]).id] for i in self._sim])
         self._vadr = np.array([m.jnt_dofadr[m.joint(robot.NAMES[i]).id] for i in self._sim])
-        self._vel6 = np.zeros(6)
+        # views into MjData (its arrays stay put): attribute lookups cost per period
+        d = self.data
+        self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
+        self._xpos, self._xquat, self._xmat = d.xpos[b], d.xquat[b], d.xmat[b].reshape(3, 3)
+        self._cvel, self._com = d.cvel[b], d.subtree_com[m.body_rootid[b]]
+        self._geom_link = (m.geom_bodyid - 1).tolist()  # link index (link_names) of each geom
+        # _joints gathers from [qpos, qvel, Body-order targets, 0]: the hands echo their target
+        hands = np.setdiff1d(np.arange(robot.N_JOINTS), self._sim)
+        goal, zero = m.nq + m.nv, m.nq + m.nv + robot.N_JOINTS
+        self._q_from, self._dq_from = np.empty((2, robot.N_JOINTS), dtype=int)
+        self._q_from[self._sim], self._q_from[hands] = self._qadr, goal + hands
+        self._dq_from[self._sim], self._dq_from[hands] = m.nq + self._vadr, zero
 
     def _place(self, z: float, pitch: float, q0: np.ndarray) -> None:
         d = self.data
@@ -109,10 +121,11 @@ class MjWorld(World):
         d.qvel[:] = 0.0
         mujoco.mj_forward(self.model, d)
 
-    def _motors(self, ref: np.ndarray, force: np.ndarray) -> None:
-        self.data.ctrl[:] = ref
-        self.model.actuator_forcerange[:, 0] = -force
-        self.model.actuator_forcerange[:, 1] = force
+    def _motors(self, ref: np.ndarray, force: np.ndarray | None) -> None:
+        self._ctrl[:] = ref
+        if force is not None:
+            self.model.actuator_forcerange[:, 0] = -force
+            self.model.actuator_forcerange[:, 1] = force
 
     def _advance(self, k: int) -> None:
         m, d = self.model, self.data
@@ -132,28 +145,36 @@ class MjWorld(World):
         mujoco.mj_step(self.model, self.data, n)
 
     def _base_state(self):
-        m, d, b = self.model, self.data, self._torso
+        m, d = self.model, self.data
         # mj_step leaves positions at the new time and the frames at the old: bring the frames
         # and velocities of the torso to the same instant as the joints
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comVel(m, d)
-        pos, r = d.xpos[b].copy(), d.xmat[b].reshape(3, 3).copy()
-        w, x, y, z = d.xquat[b]
-        # XBODY: the velocity at the torso frame's origin (BODY would be at its centre of mass)
-        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, b, self._vel6, 0)
-        w_world, v = self._vel6[:3].copy(), self._vel6[3:]
-        return pos, np.array([x, y, z, w]), r, imu_velocity(pos, r, pos, v, w_world), w_world
+        pos, r = self._xpos.tolist(), self._xmat.copy()
+        w, x, y, z = self._xquat.tolist()
+        # the velocity at the torso frame's origin from cvel (rate; velocity at the subtree's
+        # centre of mass), as mj_objectVelocity(XBODY, world frame) computes it, bit for bit,
+        # without the cost of the call: v − (origin − com) × rate
+        wx, wy, wz, lx, ly, lz = self._cvel.tolist()
+        cx, cy, cz = self._com.tolist()
+        dx, dy, dz = pos[0] - cx, pos[1] - cy, pos[2] - cz
+        v = lx - (dy * wz - dz * wy), ly - (dz * wx - dx * wz), lz - (dx * wy - dy * wx)
+        return pos, (x, y, z, w), r, imu_velocity(pos, r, pos, v, (wx, wy, wz))
 
     def _joints(self):
-        return self.data.qpos[self._qadr], self.data.qvel[self._vadr]
+        # one gather per vector (numpy calls, not the maths, are the cost at this size)
+        src = np.concatenate((self._qpos, self._qvel, self._goal, _ZERO))
+        return src[self._q_from], src[self._dq_from]
 
     def _imu_angle(self) -> np.ndarray:
-        r = self._state[2]  # ZYX Euler angles, as PyBullet's getEulerFromQuaternion
-        return np.array([math.atan2(r[2, 1], r[2, 2]), math.asin(max(-1.0, min(1.0, -r[2, 0]))),
-                         math.atan2(r[1, 0], r[0, 0])])
+        # ZYX Euler angles, as PyBullet's getEulerFromQuaternion
+        (r00, _, _), (r10, _, _), (r20, r21, r22) = self._state[2].tolist()
+        return np.array([math.atan2(r21, r22), math.asin(max(-1.0, min(1.0, -r20))),
+                         math.atan2(r10, r00)])
 
     def _contacts(self):
         # every contact is robot–floor (the robot does not collide with itself), the floor the
-        # lower geom id: the robot's geom is geom[:, 1]
-        c = self.data.contact
-        return (self.model.geom_bodyid[c.geom[:, 1][c.dist <= CONTACT_DISTANCE]] - 1).tolist()
+        # lower geom id: the robot's geom is geom[:, 1]; a handful: plain Python over lists
+        c, link = self.data.contact, self._geom_link
+        return [link[g] for (_, g), dist in zip(c.geom.tolist(), c.dist.tolist())
+                if dist <= CONTACT_DISTANCE]

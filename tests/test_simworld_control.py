@@ -126,7 +126,13 @@ def test_same_seed_and_commands_give_bit_identical_sensors_also_after_reset(engi
 @pytest.mark.parametrize("call, field", [
     (lambda w: w.apply(np.zeros(25), ONE), "q_target"),
     (lambda w: w.apply(np.full(robot.N_JOINTS, np.nan), ONE), "q_target"),
+    (lambda w: w.apply(np.full(robot.N_JOINTS, -np.inf), ONE), "q_target"),
     (lambda w: w.apply(crawl_posture_vector(), ONE * 1.5), "stiffness"),
+    # the bytes of an accepted stiffness, in the wrong shape; NaN after an accepted one
+    (lambda w: (w.apply(crawl_posture_vector(), ONE), w.apply(crawl_posture_vector(),
+                                                              ONE.reshape(2, 13))), "stiffness"),
+    (lambda w: (w.apply(crawl_posture_vector(), ONE), w.apply(crawl_posture_vector(),
+                                                              ONE * np.nan)), "stiffness"),
     (lambda w: w.apply(crawl_posture_vector(), ONE, 0.0), "speed_limit"),
     (lambda w: w.push([1.0, 2.0], 0.1), "force"),
     (lambda w: w.step(-1.0), "seconds"),
@@ -135,3 +141,43 @@ def test_same_seed_and_commands_give_bit_identical_sensors_also_after_reset(engi
 def test_bad_input_is_refused_with_the_field_named(world, call, field):
     with pytest.raises(ValueError, match=field):
         call(world)
+
+
+def test_mujoco_servo_force_range_follows_stiffness_changes_and_reset():
+    """apply() sends the stiffness only when it changed: a change, a repeat and a reset."""
+    w = make_world("mujoco", Config(), seed=0)
+    try:
+        full = w.model.actuator_forcerange.copy()
+        q = crawl_posture_vector()
+        for s, expected in ((0.5, 0.5), (0.5, 0.5), (1.0, 1.0), (0.25, 0.25)):
+            w.apply(q, ONE * s)
+            w.step(0.01)
+            assert np.array_equal(w.model.actuator_forcerange, full * expected)
+        w.reset()
+        assert np.array_equal(w.model.actuator_forcerange, full)
+    finally:
+        w.close()
+
+
+def test_mujoco_torso_velocity_is_mj_object_velocity_bit_for_bit():
+    """MjWorld computes the torso origin's velocity from cvel itself (the call costs more than
+    the maths): it must stay what mj_objectVelocity returns, through a push and a crawl."""
+    import mujoco
+
+    from bridges.world import imu_velocity
+
+    w = make_world("mujoco", Config(), seed=0)
+    try:
+        vel, base = np.zeros(6), crawl_posture_vector()
+        for k in range(60):
+            if k == 20:
+                w.push([20.0, -10.0, 5.0], 0.1)
+            q = base.copy()
+            q[I["LShoulderPitch"]] += 0.2 * np.sin(0.2 * k)
+            w.apply(q, ONE)
+            w.step(0.01)
+            pos, _, r, v = w._base_state()
+            mujoco.mj_objectVelocity(w.model, w.data, mujoco.mjtObj.mjOBJ_XBODY, 1, vel, 0)
+            assert v == imu_velocity(pos, r, pos, vel[3:].tolist(), vel[:3].tolist())
+    finally:
+        w.close()
