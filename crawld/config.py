@@ -122,11 +122,13 @@ class TurnConfig(_Section):
     # below this speed stride asymmetry turns the crawl right whatever its side (open-loop
     # table in docs/gait.md): the loop steers by hip roll alone there
     stride_min_speed: float = Field(0.45, ge=0, le=10, description="no stride steering below")
-    # where neither hip roll nor stride steers (the slow crawl): the arms sweep sideways in
-    # stance, ShoulderRoll += sweep·x on both arms in the same sense (extended.joint_targets);
-    # rad at |effort| = 1 by speed, [[speed, rad], ...] interpolated, or one number (every speed)
+    # where neither hip roll nor stride steers (the slow crawl) or the lurch drowns them (1.6):
+    # the arms sweep sideways in stance, ShoulderRoll += sweep·x on both arms in the same sense
+    # (extended.joint_targets); rad at |effort| = 1 by speed, [[speed, rad], ...] interpolated,
+    # or one number (every speed)
     sweep_max: float | list[tuple[float, float]] = Field(
-        [(0.45, 0.05), (0.5, 0.0)], description="ShoulderRoll sweep at |effort| = 1 by speed, rad")
+        [(0.45, 0.05), (0.5, 0.0), (1.5, 0.0), (1.6, 0.01)],
+        description="ShoulderRoll sweep at |effort| = 1 by speed, rad")
 
     @model_validator(mode="after")
     def _curves(self):
