@@ -109,7 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--wait", type=float, metavar="S",
                    help="first wait up to S s for the daemon and its bridge's first sample")
     p.add_argument("verb", choices=["speed", "turn", "gait", "start", "stop", "rest", "status",
-                                    "mode", "vel"])
+                                    "mode", "vel", "fleet"])
     p.add_argument("value", nargs="?")
     p.add_argument("value2", nargs="?", metavar="WZ", help="vel VX WZ: m/s and rad/s")
     p.add_argument("--json", action="store_true")

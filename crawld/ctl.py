@@ -1,13 +1,16 @@
 """`crawld ctl`: one query to a running daemon. Exit 0 accepted, 1 refused (reason on stderr),
 2 when no daemon answered within --timeout. --wait S first waits up to S seconds for the daemon
 and its bridge's first sample (a robot being brought up), then sends: the same exit codes, 2 if
-no daemon answered in the wait."""
+no daemon answered in the wait. `ctl fleet` lists every robot on the network instead: exit 0,
+or 2 when none is seen."""
 
 from __future__ import annotations
 
 import json
 import sys
 import time
+
+import zenoh
 
 from crawld.zsession import open_session, query_json
 
@@ -19,6 +22,8 @@ NO_SAMPLE = "no sensor sample from the bridge yet"  # crawld.controller's refusa
 def main(args, cfg) -> int:
     robot = args.robot
     verb, value = args.verb, args.value
+    if verb == "fleet":
+        return fleet(args, cfg)
     if verb in VALUE_VERBS and value is None:
         print(f"ctl {verb}: a value is required", file=sys.stderr)
         return 1
@@ -99,3 +104,68 @@ def _wait_ready(session, status_key: str, seconds: float) -> bool:
             return True
         # not up yet (no answer can also come at once while the session is still connecting)
         time.sleep(min(0.1, max(0.0, deadline - time.monotonic())))
+
+
+def robots_seen(session, timeout: float) -> dict[str, set[str]]:
+    """Robot name → which of its processes hold a liveliness token ("daemon", "bridge")."""
+    seen: dict[str, set[str]] = {}
+    for reply in session.liveliness().get("crawl/*/alive/*", timeout=timeout):
+        if reply.ok is not None:
+            _, robot, _, who = str(reply.ok.key_expr).split("/")
+            seen.setdefault(robot, set()).add(who)
+    return seen
+
+
+def fleet_rows(session, timeout: float) -> list[dict]:
+    """One row per robot seen: its liveliness and what its daemon's status says (one wildcard
+    query answered by every daemon)."""
+    seen = robots_seen(session, timeout)
+    status = {}
+    for reply in session.get("crawl/*/status", timeout=timeout,
+                             consolidation=zenoh.ConsolidationMode.NONE):
+        if reply.ok is not None:
+            obj = json.loads(reply.ok.payload.to_string())
+            status[obj.get("robot") or str(reply.ok.key_expr).split("/")[1]] = obj
+    rows = []
+    for robot in sorted(set(seen) | set(status)):
+        st, alive = status.get(robot), seen.get(robot, set())
+        row = {"robot": robot, "daemon": "daemon" in alive or st is not None,
+               "bridge_alive": "bridge" in alive}
+        if st is not None:
+            b, lp = st.get("bridge", {}), st.get("loop", {})
+            row.update(mode=st.get("mode"), fault=st.get("fault"), speed=st.get("speed"),
+                       turn=st.get("turn"), bridge_connected=b.get("connected"),
+                       bridge_age_ms=b.get("age_ms"),
+                       loop_jitter_p99_us=lp.get("jitter_us", {}).get("p99"),
+                       loop_compute_p99_us=lp.get("compute_us", {}).get("p99"))
+        rows.append(row)
+    return rows
+
+
+def fleet(args, cfg) -> int:
+    connect = args.connect or cfg.zenoh.listen
+    session = open_session((), connect, cfg.zenoh.config_file)
+    try:
+        rows = fleet_rows(session, args.timeout)
+    finally:
+        session.close()
+    if args.json:
+        print(json.dumps({"robots": rows}))
+    else:
+        print(f"{'robot':12} {'mode':10} {'fault':10} {'speed':>5} {'turn':>5} "
+              f"{'bridge':12} {'age ms':>7} {'p99 µs':>7}")
+        for r in rows:
+            bridge = ("connected" if r.get("bridge_connected") else
+                      "alive" if r["bridge_alive"] else "none")
+            mode = r.get("mode") or ("no daemon" if not r["daemon"] else "?")
+            print(f"{r['robot']:12} {mode:10} {r.get('fault') or '-':10} "
+                  f"{_num(r.get('speed')):>5} {_num(r.get('turn')):>5} {bridge:12} "
+                  f"{_num(r.get('bridge_age_ms')):>7} {_num(r.get('loop_jitter_p99_us')):>7}")
+    if not rows:
+        print(f"no robot seen within {args.timeout:g} s (connect {connect})", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _num(v) -> str:
+    return "-" if v is None else f"{v:g}"

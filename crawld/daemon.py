@@ -162,7 +162,8 @@ class Daemon:
                 "imu_angle": s.imu_angle.round(4).tolist(), "battery": round(s.battery, 3)}
 
     def _on_status(self, query: zenoh.Query) -> None:
-        reply_json(query, self.status())
+        # on our own key: a fleet's wildcard query (crawl/*/status) gets one reply per robot
+        reply_json(query, self.status(), key=self.keys["status"])
 
     def _state_loop(self) -> None:
         from crawld.rt import leave_realtime

@@ -44,11 +44,12 @@ def control_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
     )
 
 
-def reply_json(query: zenoh.Query, obj: dict, ok: bool = True) -> None:
-    """Answer a query with JSON: reply on success, reply_err on refusal."""
+def reply_json(query: zenoh.Query, obj: dict, ok: bool = True, key: str | None = None) -> None:
+    """Answer a query with JSON: reply on success (on `key`, default the query's own), reply_err
+    on refusal."""
     payload = json.dumps(obj)
     if ok:
-        query.reply(query.key_expr, payload, encoding=zenoh.Encoding.APPLICATION_JSON)
+        query.reply(key or query.key_expr, payload, encoding=zenoh.Encoding.APPLICATION_JSON)
     else:
         query.reply_err(payload, encoding=zenoh.Encoding.APPLICATION_JSON)
 
