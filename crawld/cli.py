@@ -20,6 +20,7 @@ TARGETS = {
     "bridge.lola": "bridges.lola:main",
     "virtual-lola": "bridges.virtual_lola:main",
     "ctl": "crawld.ctl:main",
+    "view": "crawld.view:main",
     "cpg": "crawld.cpgtool:main",
     "report": "crawld.report:main",
     "sweep": "crawld.sweep:main",
@@ -113,6 +114,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("value", nargs="?")
     p.add_argument("value2", nargs="?", metavar="WZ", help="vel VX WZ: m/s and rad/s")
     p.add_argument("--json", action="store_true")
+
+    p = sub.add_parser("view", help="draw the robots' state from zenoh in Rerun (operator side)")
+    _common(p)
+    p.add_argument("--robot", metavar="R", default="*", help="a robot name, or '*' for all")
+    p.add_argument("--connect", metavar="EP", action="append")
+    p.add_argument("--rerun", metavar="SPEC", help="spawn (default)|serve|connect=URL|save=FILE.rrd")
+    p.add_argument("--seconds", type=float, metavar="S", help="stop after S s (default: Ctrl-C)")
 
     p = sub.add_parser("cpg", help="the CPG alone, open loop")
     _common(p)

@@ -135,6 +135,28 @@ class _Model:
         self.hidden = (f"/robot/{self.tree.name}/collision_geometries",)
 
 
+def open_sink(rr, rec, kind: str, target: str, cfg, bp) -> tuple[str | None, str | None]:
+    """Open recording stream rec's sink for a parsed --rerun SPEC (kind, target) with default
+    blueprint bp; cfg: TelemetryConfig. (url shown to the user, gRPC URL of serve)."""
+    if kind == "save":
+        # Rerun's file sink keeps a manifest entry for every chunk until it writes the
+        # footer (≈ 2 kB per chunk; 72 chunks per batch): a long run grows without bound.
+        # footer = "close" streams without one and adds it at close (add_footer).
+        rec.save(target, default_blueprint=bp, write_footer=cfg.footer == "sink")
+        return target, None
+    if kind == "connect":
+        rec.connect_grpc(target, default_blueprint=bp)
+        return target, None
+    if kind == "spawn":
+        rec.spawn(default_blueprint=bp)
+        return None, None
+    # serve: the server buffers the run for viewers that connect late, 1 GiB unless told
+    grpc_url = rec.serve_grpc(grpc_port=cfg.grpc_port, default_blueprint=bp,
+                              server_memory_limit=f"{cfg.serve_memory_mb}MiB")
+    rr.serve_web_viewer(web_port=cfg.web_port, open_browser=False, connect_to=grpc_url)
+    return f"http://127.0.0.1:{cfg.web_port}/?url={quote(grpc_url, safe='')}", grpc_url
+
+
 class Telemetry:
     """Rerun sink for the control loop; see the module docstring. spec: SPEC_FORMS."""
 
@@ -234,25 +256,8 @@ class Telemetry:
         return _Model(path)
 
     def _open(self, bp) -> None:
-        rec = self._rec
-        if self.kind == "save":
-            # Rerun's file sink keeps a manifest entry for every chunk until it writes the
-            # footer (≈ 2 kB per chunk; 72 chunks per batch): a long run grows without bound.
-            # footer = "close" streams without one and adds it at close (add_footer).
-            rec.save(self.target, default_blueprint=bp, write_footer=self.cfg.footer == "sink")
-            self.url = self.target
-        elif self.kind == "connect":
-            rec.connect_grpc(self.target, default_blueprint=bp)
-            self.url = self.target
-        elif self.kind == "spawn":
-            rec.spawn(default_blueprint=bp)
-        else:  # serve
-            # the server buffers the run for viewers that connect late, 1 GiB unless told
-            self.grpc_url = rec.serve_grpc(grpc_port=self.cfg.grpc_port, default_blueprint=bp,
-                                           server_memory_limit=f"{self.cfg.serve_memory_mb}MiB")
-            self._rr.serve_web_viewer(web_port=self.cfg.web_port, open_browser=False,
-                                      connect_to=self.grpc_url)
-            self.url = f"http://127.0.0.1:{self.cfg.web_port}/?url={quote(self.grpc_url, safe='')}"
+        self.url, self.grpc_url = open_sink(self._rr, self._rec, self.kind, self.target,
+                                            self.cfg, bp)
 
     def _log_static(self) -> None:
         rr, rec = self._rr, self._rec
