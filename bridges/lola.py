@@ -27,64 +27,16 @@ import msgpack
 import numpy as np
 
 from bridges.common import BridgeServer, Reconnect
+from bridges.lola_frames import (FRAME_S, JOINTS, R_HYP, FrameError, command_frame,  # noqa: F401
+                                 parse_frame)
 from bridges.shaper import Shaper
 from crawld import protocol, robot
 from crawld.config import Config
 
 log = logging.getLogger("crawld.bridge.lola")
 
-FRAME_S = 0.012
-# LoLA's joint order (LoLA RoboCupper documentation, as nao_lola's lola_enums.hpp lists it): one
-# HipYawPitch motor, the left name, drives both sides
-JOINTS = ("HeadYaw", "HeadPitch", "LShoulderPitch", "LShoulderRoll", "LElbowYaw", "LElbowRoll",
-          "LWristYaw", "LHipYawPitch", "LHipRoll", "LHipPitch", "LKneePitch", "LAnklePitch",
-          "LAnkleRoll", "RHipRoll", "RHipPitch", "RKneePitch", "RAnklePitch", "RAnkleRoll",
-          "RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll", "RWristYaw", "LHand",
-          "RHand")
-TO_BODY = np.array([robot.INDEX[n] for n in JOINTS])  # LoLA index → Body index
-R_HYP = robot.INDEX["RHipYawPitch"]
-SIZES = {"Accelerometer": 3, "Angles": 2, "Battery": 4, "FSR": 8, "Gyroscope": 3, "Position": 25,
-         "Stiffness": 25}  # what we read; the other keys (Current, Sonar, Touch, ...) are ignored
-FOOT_BITS = {"LFoot": 1 << protocol.CONTACT_BITS.index("LFoot"),
-             "RFoot": 1 << protocol.CONTACT_BITS.index("RFoot")}
-
-
-class FrameError(ValueError):
-    """A LoLA frame we will not act on."""
-
-
-def parse_frame(obj, fsr_contact_kg: float) -> dict:
-    """Validate one decoded LoLA sensor map; Body-order arrays and our units out."""
-    if not isinstance(obj, dict):
-        raise FrameError(f"frame: expected a map, got {type(obj).__name__}")
-    out = {}
-    for key, n in SIZES.items():
-        v = obj.get(key)
-        if not isinstance(v, (list, tuple)) or len(v) != n:
-            raise FrameError(f"frame.{key}: expected {n} numbers, got {v!r:.60}")
-        try:
-            a = np.array(v, dtype=float)
-        except (TypeError, ValueError):
-            raise FrameError(f"frame.{key}: expected {n} numbers") from None
-        if not np.all(np.isfinite(a)):
-            raise FrameError(f"frame.{key}: NaN or inf")
-        out[key] = a
-    q, s = np.zeros(robot.N_JOINTS), np.zeros(robot.N_JOINTS)
-    q[TO_BODY], s[TO_BODY] = out["Position"], out["Stiffness"]
-    q[R_HYP], s[R_HYP] = q[robot.INDEX["LHipYawPitch"]], s[robot.INDEX["LHipYawPitch"]]
-    fsr = out["FSR"]
-    contacts = ((FOOT_BITS["LFoot"] if fsr[:4].sum() > fsr_contact_kg else 0)
-                | (FOOT_BITS["RFoot"] if fsr[4:].sum() > fsr_contact_kg else 0))
-    x, y = out["Angles"]
-    return {"q": q, "stiffness": np.clip(s, 0.0, 1.0), "imu_angle": np.array([x, y, 0.0]),
-            "gyro": out["Gyroscope"], "acc": out["Accelerometer"], "contacts": contacts,
-            "battery": float(min(1.0, max(0.0, out["Battery"][0])))}
-
-
-def command_frame(q: np.ndarray, s: np.ndarray) -> bytes:
-    """Body-order positions and stiffness → LoLA's reply map (its joint order)."""
-    return msgpack.packb({"Position": [float(v) for v in q[TO_BODY]],
-                          "Stiffness": [float(v) for v in s[TO_BODY]]})
+class StreamError(Exception):
+    """Bytes on the socket that are not a MessagePack stream."""
 
 
 class LolaBridge:
@@ -103,6 +55,7 @@ class LolaBridge:
         self.s_out: np.ndarray | None = None
         self._q_prev = None
         self._ack = 0
+        self._logged = 0
 
     @property
     def connected(self) -> bool:
@@ -123,12 +76,19 @@ class LolaBridge:
         self.q_out = self.s_out = self._q_prev = None
         self.server.last_error = ""
         self.counters["connects"] += 1
-        log.info("connected to LoLA at %s", self.c.socket)
+        self._log(logging.INFO, f"connected to LoLA at {self.c.socket}")
 
     def _retry(self, now: float, what: str, e: Exception) -> None:
         delay = self.reconnect.failed(now)
         self.server.last_error = f"{what}: {e} (retry in {delay:g} s)"
-        log.warning("%s", self.server.last_error)
+        self._log(logging.WARNING, self.server.last_error)
+
+    def _log(self, level: int, msg: str) -> None:
+        """The first ten connection events, then every hundredth: a hostile LoLA must not fill
+        the log (or a pipe nobody reads)."""
+        self._logged += 1
+        if self._logged <= 10 or self._logged % 100 == 0:
+            log.log(level, "%s (connection event %d)", msg, self._logged)
 
     def _lost(self, now: float, why: str, e: Exception) -> None:
         self.counters["disconnects"] += 1
@@ -137,12 +97,17 @@ class LolaBridge:
         self._retry(now, why, e)
 
     def _frames(self):
-        """Decoded objects from the socket (at least one, or an exception)."""
+        """The objects one socket read completes, in order (a generator: the read happens on
+        iteration). Bytes that are not MessagePack raise StreamError after the objects before
+        them: a stream cannot be resynchronised, the caller reconnects."""
         data = self.sock.recv(1 << 14)
         if not data:
             raise ConnectionError("socket closed by LoLA")
-        self.unpacker.feed(data)
-        return list(self.unpacker)  # raises on bytes that are not MessagePack
+        try:
+            self.unpacker.feed(data)  # BufferFull: one object larger than max_buffer_size
+            yield from self.unpacker
+        except (ValueError, TypeError, msgpack.UnpackException) as e:
+            raise StreamError(f"{type(e).__name__}: {e}"[:200]) from None
 
     def _on_frame(self, obj, now: float) -> None:
         try:
@@ -182,19 +147,16 @@ class LolaBridge:
     def step(self, now: float) -> None:
         """One socket read and the frames it completed; connection faults handled."""
         try:
-            objs = self._frames()
+            for obj in self._frames():
+                self._on_frame(obj, now)
         except socket.timeout as e:
             return self._lost(now, f"no LoLA frame in {self.c.frame_timeout_ms:g} ms", e)
-        except (ConnectionError, OSError) as e:
+        except OSError as e:  # ConnectionError included
             return self._lost(now, "LoLA lost", e)
-        except (ValueError, msgpack.UnpackException) as e:  # not MessagePack: resynchronise
+        except StreamError as e:  # not MessagePack: resynchronise by reconnecting
             self.counters["frames_refused"] += 1
+            self.counters["stream_errors"] += 1
             return self._lost(now, "malformed LoLA stream", e)
-        for obj in objs:
-            try:
-                self._on_frame(obj, now)
-            except OSError as e:
-                return self._lost(now, "LoLA lost", e)
 
     def run(self, stop: threading.Event) -> None:
         while not stop.is_set():
@@ -218,15 +180,18 @@ class LolaBridge:
         try:
             while True:
                 u = min(1.0, (time.monotonic() - t0) / span)
-                objs = self._frames()
-                for obj in objs:
-                    f = parse_frame(obj, self.c.fsr_contact_kg)
+                for obj in self._frames():
+                    try:
+                        f = parse_frame(obj, self.c.fsr_contact_kg)
+                    except FrameError:
+                        self.counters["frames_refused"] += 1
+                        continue
                     self.s_out = s0 * (1.0 - u)
                     self._answer(None, None, f)
                 if u >= 1.0:
                     break
             log.info("stiffness ramped to 0")
-        except (OSError, ValueError, msgpack.UnpackException) as e:
+        except (OSError, StreamError) as e:
             log.warning("safe stop: %s", e)
 
     def status(self) -> dict:

@@ -5,7 +5,10 @@ stiff it follows its Position command with a first-order lag, limp it stays wher
 torso is held on hands and knees (IMU angles of the crawl posture). What it received is recorded
 as JSON lines (--record). Faults on demand, to test the bridge: --garbage-at N sends bytes that
 are not MessagePack as frame N, --short-at N a map with a short Position array, --drop-at N
-closes the connection at frame N (and takes the next one).
+closes the connection at frame N (and takes the next one). --fuzz N plays a hostile LoLA: N
+malformed frames (bridges/lola_fuzz.py, seeded by --fuzz-seed), --fuzz-burst of them around
+each good frame until all are sent; each recorded reply says how many good and malformed frames
+its connection had carried by then, so a test can tell that only good frames were answered.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import select
 import signal
 import socket
 import threading
@@ -21,7 +25,8 @@ import time
 import msgpack
 import numpy as np
 
-from bridges.lola import FRAME_S, JOINTS
+from bridges import lola_fuzz
+from bridges.lola_frames import FRAME_S, JOINTS
 from crawld import posture
 
 TAU_S = 0.05  # joint lag at full stiffness
@@ -49,9 +54,16 @@ def sensor_map(q: np.ndarray, stiffness: np.ndarray) -> dict:
 
 
 class VirtualLola:
-    def __init__(self, path: str, record: str | None, garbage_at=(), short_at=(), drop_at=()):
+    def __init__(self, path: str, record: str | None, garbage_at=(), short_at=(), drop_at=(),
+                 fuzz: int = 0, fuzz_seed: int = 0, fuzz_burst: int = 20):
         self.path, self.garbage_at, self.short_at = path, set(garbage_at), set(short_at)
         self.drop_at = set(drop_at)
+        self.fuzz_left, self.fuzz_burst = fuzz, fuzz_burst
+        self.rng = np.random.default_rng(fuzz_seed)
+        self.conn_no = 0
+        self.fuzz_sent = 0  # malformed frames the socket took, all connections
+        self.conn_valid = 0  # good frames sent on this connection
+        self.conn_replies = 0
         crawl = posture.crawl()
         from crawld import robot
 
@@ -83,6 +95,8 @@ class VirtualLola:
     def _session(self, conn: socket.socket, stop: threading.Event) -> None:
         conn.setblocking(False)
         unpacker = msgpack.Unpacker(raw=False)
+        self.conn_no += 1
+        self.conn_valid = self.conn_replies = 0
         deadline = time.monotonic()
         try:
             while not stop.is_set():
@@ -90,12 +104,12 @@ class VirtualLola:
                 if self.frame in self.drop_at:
                     return
                 if self.frame in self.garbage_at:
-                    conn.sendall(b"\xc1\xc1\xc1 not msgpack")  # 0xc1 is never valid
+                    self._send(conn, unpacker, b"\xc1\xc1\xc1 not msgpack")  # 0xc1: never valid
                 else:
                     m = sensor_map(self.q, self.stiffness)
                     if self.frame in self.short_at:
                         m["Position"] = m["Position"][:10]
-                    conn.sendall(msgpack.packb(m))
+                    self._send_frame(conn, unpacker, m, valid=self.frame not in self.short_at)
                 deadline += FRAME_S
                 while (left := deadline - time.monotonic()) > 0:
                     time.sleep(min(left, 0.002))
@@ -105,6 +119,36 @@ class VirtualLola:
             self._drain(conn, unpacker)  # the bridge's last replies, sent before it closed
         finally:
             conn.close()
+
+    def _send_frame(self, conn, unpacker, m: dict, valid: bool) -> None:
+        """The frame, with a burst of malformed ones around it while fuzzing."""
+        n = min(self.fuzz_left, self.fuzz_burst)
+        before = int(self.rng.integers(n + 1)) if n else 0
+        for k in range(n):
+            if k == before:
+                self._send_good(conn, unpacker, m, valid)
+            self._send(conn, unpacker, lola_fuzz.malformed(self.rng, m)[1])
+            self.fuzz_left -= 1
+            self.fuzz_sent += 1
+        if before == n:
+            self._send_good(conn, unpacker, m, valid)
+
+    def _send_good(self, conn, unpacker, m: dict, valid: bool) -> None:
+        self._send(conn, unpacker, msgpack.packb(m))
+        self.conn_valid += valid
+
+    def _send(self, conn: socket.socket, unpacker, data: bytes) -> None:
+        """All of data on the non-blocking socket, reading replies while it is full (a bridge
+        blocked on its reply to us would otherwise never drain it)."""
+        view, deadline = memoryview(data), time.monotonic() + 1.0
+        while view:
+            try:
+                view = view[conn.send(view):]
+            except BlockingIOError:
+                if time.monotonic() > deadline:
+                    raise ConnectionResetError("bridge not reading") from None
+                select.select([conn], [conn], [], 0.01)
+                self._read(conn, unpacker)
 
     def _drain(self, conn: socket.socket, unpacker) -> None:
         conn.settimeout(0.05)
@@ -124,9 +168,12 @@ class VirtualLola:
         unpacker.feed(data)
         for obj in unpacker:
             pos, stiff = obj.get("Position"), obj.get("Stiffness")
+            self.conn_replies += 1
             if self.record:
-                self.record.write(json.dumps({"frame": self.frame, "t": time.monotonic(),
-                                              "Position": pos, "Stiffness": stiff}) + "\n")
+                self.record.write(json.dumps({
+                    "frame": self.frame, "t": time.monotonic(), "Position": pos,
+                    "Stiffness": stiff, "conn": self.conn_no, "conn_valid": self.conn_valid,
+                    "conn_replies": self.conn_replies, "fuzz_sent": self.fuzz_sent}) + "\n")
             if isinstance(pos, list) and len(pos) == len(JOINTS):
                 self.target = np.array(pos, float)
             if isinstance(stiff, list) and len(stiff) == len(JOINTS):
@@ -143,6 +190,6 @@ def main(args, cfg) -> int:
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
     v = VirtualLola(args.socket, args.record, args.garbage_at or (), args.short_at or (),
-                    args.drop_at or ())
+                    args.drop_at or (), args.fuzz, args.fuzz_seed, args.fuzz_burst)
     v.serve(stop)
     return 0

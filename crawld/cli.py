@@ -47,6 +47,16 @@ def _endpoints(p: argparse.ArgumentParser, robot: bool = True) -> None:
     p.add_argument("--connect", metavar="EP", action="append", help="zenoh connect endpoint")
 
 
+def _count(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {n}")
+    return n
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="crawld", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
@@ -100,6 +110,11 @@ def build_parser() -> argparse.ArgumentParser:
                        ("--short-at", "send a frame with a short Position array as frame N"),
                        ("--drop-at", "close the connection at frame N")):
         p.add_argument(flag, metavar="N", type=int, action="append", help=what)
+    p.add_argument("--fuzz", metavar="N", type=_count, default=0,
+                   help="hostile LoLA: N malformed frames around the good ones")
+    p.add_argument("--fuzz-seed", metavar="S", type=_count, default=0)
+    p.add_argument("--fuzz-burst", metavar="K", type=_count, default=20,
+                   help="malformed frames around each good frame while fuzzing")
 
     p = sub.add_parser("ctl", help="command a running daemon")
     _common(p)

@@ -25,17 +25,22 @@ I_SP = lola.JOINTS.index("LShoulderPitch")
 
 
 class Lola:
-    def __init__(self, procs, tmp_path, *virtual_flags: str):
+    def __init__(self, procs, tmp_path, *virtual_flags: str, bridge_flags=()):
         self.sock, self.rec = str(tmp_path / "robocup"), tmp_path / "received.jsonl"
         self.d_ep, self.b_ep = endpoint(), endpoint()
         self.procs = procs
-        self.virtual = procs("virtual-lola", "--socket", self.sock, "--record", str(self.rec),
-                             *virtual_flags)
+        self.start_virtual(*virtual_flags)
         self.bridge = procs("bridge", "lola", "--socket", self.sock, "--robot", ROBOT,
                             "--listen", self.b_ep, "--connect", self.d_ep,
-                            "--set", "bridge.relax_after_s=0.5", "--set", "bridge.relax_ramp_s=0.5")
+                            "--set", "bridge.relax_after_s=0.5", "--set", "bridge.relax_ramp_s=0.5",
+                            *bridge_flags)
         self.daemon = self.start_daemon()
         self.s = open_session([], [self.b_ep, self.d_ep])
+
+    def start_virtual(self, *flags: str):
+        self.virtual = self.procs("virtual-lola", "--socket", self.sock, "--record", str(self.rec),
+                                  *flags)
+        return self.virtual
 
     def start_daemon(self):
         return self.procs("run", "--bridge", "lola", "--robot", ROBOT, "--listen", self.d_ep,
