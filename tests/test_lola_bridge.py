@@ -153,3 +153,33 @@ def test_bad_frames_are_refused_and_a_lost_socket_reconnects(v6):
              what="frames flowing again")
     st = v6.bridge_status()
     assert st["connected"] is True and st["bridge"] == "lola"
+
+
+def _swinging(rs) -> bool:
+    return len(rs) > 100 and np.ptp([r["Position"][I_SP] for r in rs[-150:]]) > 0.05
+
+
+def test_lola_gone_and_back_faults_backs_off_reconnects_and_crawls_again(v6):
+    assert v6.ctl("--wait", "60", "start").returncode == 0
+    wait_for(lambda: _swinging(v6.replies()), timeout=30, every=0.2, what="crawling")
+    v6.virtual.stop()  # LoLA gone: its socket closed and removed
+    st = wait_for(lambda: (lambda s: s if s.get("connected") is False else None)(
+        v6.bridge_status()), timeout=5, every=0.05, what="the bridge to see LoLA gone")
+    assert "LoLA" in st["last_error"] and st["reconnect_in_s"] is not None
+    # no LoLA to connect to: attempts back off (0.5 s, then 1 s); the daemon faults on the
+    # silence past its bridge_timeout
+    a0 = st["counters"]["connect_attempts"]
+    wait_for(lambda: v6.counters().get("connect_attempts", 0) >= a0 + 2, timeout=10, every=0.1,
+             what="two more connection attempts")
+    daemon = lambda: json.loads(v6.ctl("status", "--json").stdout or "{}")  # noqa: E731
+    wait_for(lambda: daemon().get("mode") == "fault", timeout=10, every=0.2, what="daemon fault")
+    assert "bridge" in daemon()["fault"]
+
+    n0 = len(v6.replies())
+    v6.start_virtual()  # LoLA back on the same path
+    # (a loaded box may see one more flap: a new LoLA's first frames late past frame_timeout_ms)
+    wait_for(lambda: v6.counters().get("connects", 0) >= 2 and v6.bridge_status()["connected"],
+             timeout=15, every=0.1, what="the bridge reconnected")
+    # crawling again once the operator starts it again (the daemon's fault wants a start)
+    assert v6.ctl("--wait", "30", "start").returncode == 0
+    wait_for(lambda: _swinging(v6.replies()[n0:]), timeout=30, every=0.2, what="crawling again")
