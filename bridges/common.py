@@ -35,6 +35,11 @@ class Watchdog:
     def command_received(self, now: float) -> None:
         self.last = now
 
+    def expire(self, now: float) -> None:
+        """Commands will not come (the daemon is gone): hold from now, relax from there."""
+        if self.last is not None and self.state(now) == "ok":
+            self.last = now - self.watchdog_s
+
     def silence(self, now: float) -> float:
         return 0.0 if self.last is None else now - self.last
 
@@ -74,6 +79,12 @@ class BridgeServer:
         self._sub = session.declare_subscriber(self.keys["command"], self._on_command)
         self._status = session.declare_queryable(self.keys["status"], self._on_status)
         self._token = session.liveliness().declare_token(self.keys["alive"])
+        # the daemon's token going away (a kill closes its zenoh link at once) is the earliest
+        # sign that no command will come: bridges may hold on it rather than on the watchdog
+        self.daemon_alive = False
+        self.daemon_lost = 0  # times the daemon's token went away
+        self._daemon_sub = session.liveliness().declare_subscriber(
+            self.keys["daemon_alive"], self._on_daemon_alive, history=True)
         self._extra = []
 
     # --- commands -------------------------------------------------------------------------
@@ -90,6 +101,13 @@ class BridgeServer:
             self._command = cmd
             self.received += 1
             self._cond.notify_all()
+
+    def _on_daemon_alive(self, sample: zenoh.Sample) -> None:
+        alive = sample.kind == zenoh.SampleKind.PUT
+        if self.daemon_alive and not alive:
+            self.daemon_lost += 1
+            log.warning("daemon liveliness token gone")
+        self.daemon_alive = alive
 
     def latest(self) -> protocol.Command | None:
         with self._cond:
@@ -151,7 +169,8 @@ class BridgeServer:
         self._extra.append(self.session.declare_queryable(key, on_query))
 
     def close(self) -> None:
-        for ent in [self._sub, self._status, self._token, self._pub, *self._extra]:
+        for ent in [self._sub, self._status, self._token, self._daemon_sub, self._pub,
+                    *self._extra]:
             try:
                 ent.undeclare()
             except Exception:

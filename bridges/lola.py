@@ -44,8 +44,9 @@ class LolaBridge:
 
     def __init__(self, server: BridgeServer, cfg: Config):
         self.server, self.cfg, self.c = server, cfg, cfg.lola
+        # hold at the last target (not the measured angles): the hold itself must not move one
         self.shaper = Shaper.from_config(cfg.bridge, self.c.stiffness_ramp_s,
-                                         self.c.start_interp_s)
+                                         self.c.start_interp_s, hold_measured=False)
         self.sock: socket.socket | None = None
         self.unpacker: msgpack.Unpacker | None = None  # one per connection: a fresh stream
         self.reconnect = Reconnect(self.c.reconnect_min_s, self.c.reconnect_max_s)
@@ -55,6 +56,7 @@ class LolaBridge:
         self.s_out: np.ndarray | None = None
         self._q_prev = None
         self._ack = 0
+        self._daemon_lost = 0  # server.daemon_lost already acted on
         self._logged = 0
 
     @property
@@ -146,6 +148,12 @@ class LolaBridge:
 
     def step(self, now: float) -> None:
         """One socket read and the frames it completed; connection faults handled."""
+        if self.server.daemon_lost != self._daemon_lost:
+            # the daemon's liveliness token is gone (killed, crashed, link cut): hold now rather
+            # than after the watchdog, and never apply a command that came in after the last frame
+            self._daemon_lost = self.server.daemon_lost
+            self.shaper.daemon_lost(now, self.server.latest())
+            self.counters["daemon_lost"] += 1
         try:
             for obj in self._frames():
                 self._on_frame(obj, now)

@@ -22,20 +22,23 @@ class Shaper:
 
     Phases: idle (never engaged) · ramp (stiffness rising toward the command, no positions) ·
     interp (first motion: measured angles → command over interp_s) · track (commands as they
-    come) · hold / relax / relaxed (watchdog: measured positions sent once, then stiffness
-    ramped to 0). Stiffness never rises faster than 1 per ramp_s; it may fall at once.
+    come) · hold / relax / relaxed (watchdog: measured positions sent once, or with
+    hold_measured=False nothing new, the last target stays; then stiffness ramped to 0). Stiffness never rises faster than 1 per ramp_s; it may fall at once.
     step() returns (positions or None, stiffness or None): None = send nothing.
     """
 
     @classmethod
-    def from_config(cls, bridge_cfg, ramp_s: float, interp_s: float) -> "Shaper":
+    def from_config(cls, bridge_cfg, ramp_s: float, interp_s: float,
+                    hold_measured: bool = True) -> "Shaper":
         """With the watchdog of config.BridgeConfig (watchdog_ms, relax_after_s, relax_ramp_s)."""
         b = bridge_cfg
         return cls(Watchdog(b.watchdog_ms / 1000.0, b.relax_after_s, b.relax_ramp_s), ramp_s,
-                   interp_s)
+                   interp_s, hold_measured)
 
-    def __init__(self, watchdog: Watchdog, ramp_s: float, interp_s: float):
+    def __init__(self, watchdog: Watchdog, ramp_s: float, interp_s: float,
+                 hold_measured: bool = True):
         self.watchdog, self.ramp_s, self.interp_s = watchdog, ramp_s, interp_s
+        self.hold_measured = hold_measured
         self.phase = "idle"
         self.cmd: protocol.Command | None = None
         self.s_out: np.ndarray | None = None  # stiffness the robot was last told (None: ask it)
@@ -56,6 +59,12 @@ class Shaper:
         if self.engaged:
             self.phase = "hold"  # it may still be stiff from us: the watchdog still applies
         self.s_out, self._hold_s = None, None
+
+    def daemon_lost(self, now: float, latest) -> None:
+        """The daemon is gone: hold from now (not after the watchdog), and take `latest`, the
+        newest command received, as seen, so that one arriving late is never applied."""
+        self.cmd = latest if latest is not None else self.cmd
+        self.watchdog.expire(now)
 
     def step(self, now: float, cmd, q_meas: np.ndarray, s_meas: np.ndarray):
         new = cmd is not None and cmd is not self.cmd
@@ -80,7 +89,8 @@ class Shaper:
         return s
 
     def _silent(self, now: float, wd: str, q_meas: np.ndarray):
-        q = q_meas.copy() if self.moving else None  # hold where the joints are, once
+        # hold where the joints are (sent once), or leave the last target where it is
+        q = q_meas.copy() if self.moving and self.hold_measured else None
         if self.phase in ("ramp", "interp", "track") or self._hold_s is None:
             self._hold_s = self.s_out.copy()
         self.phase = wd

@@ -39,6 +39,7 @@ def keys(robot: str) -> dict[str, str]:
         "sim_reset": f"{p}/bridge/sim/reset",
         "sim_push": f"{p}/bridge/sim/push",
         "alive": f"{p}/alive/bridge",
+        "daemon_alive": f"{p}/alive/daemon",
     }
 
 

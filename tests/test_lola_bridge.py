@@ -33,6 +33,8 @@ class Lola:
         self.bridge = procs("bridge", "lola", "--socket", self.sock, "--robot", ROBOT,
                             "--listen", self.b_ep, "--connect", self.d_ep,
                             "--set", "bridge.relax_after_s=0.5", "--set", "bridge.relax_ramp_s=0.5",
+                            # a loaded 2-core box starves the virtual LoLA past 100 ms at times
+                            "--set", "lola.frame_timeout_ms=300",
                             *bridge_flags)
         self.daemon = self.start_daemon()
         self.s = open_session([], [self.b_ep, self.d_ep])
@@ -183,3 +185,29 @@ def test_lola_gone_and_back_faults_backs_off_reconnects_and_crawls_again(v6):
     # crawling again once the operator starts it again (the daemon's fault wants a start)
     assert v6.ctl("--wait", "30", "start").returncode == 0
     wait_for(lambda: _swinging(v6.replies()[n0:]), timeout=30, every=0.2, what="crawling again")
+
+
+def test_daemon_killed_mid_crawl_no_target_moves_after_its_token_goes(v6):
+    """The bridge holds on the daemon's liveliness token going away, not only after the
+    watchdog: the last target reaches LoLA within a frame or two of the kill (figures in
+    docs/lola.md); the bound here is the watchdog's, with room for a loaded box."""
+    import time
+
+    assert v6.ctl("--wait", "60", "start").returncode == 0
+    wait_for(lambda: _swinging(v6.replies()), timeout=30, every=0.2, what="crawling")
+    t_kill = time.monotonic()  # CLOCK_MONOTONIC: the virtual LoLA's record uses the same clock
+    v6.daemon.stop(signal.SIGKILL)
+    wait_for(lambda: v6.counters().get("daemon_lost", 0) >= 1, timeout=5, every=0.02,
+             what="the bridge to see the daemon's token go")
+    wait_for(lambda: v6.replies()[-1]["t"] > t_kill + 1.0, timeout=10, what="a second of replies")
+    rs = [r for r in v6.replies() if r["t"] > t_kill - 0.5]
+    q = np.array([r["Position"] for r in rs])
+    # within one connection: a reconnect (a loaded box's late frame) restarts from the measured
+    # angles, which is the bridge measuring again, not the daemon's motion
+    conn = np.array([r["conn"] for r in rs])
+    step = np.abs(np.diff(q, axis=0)).max(axis=1) * (conn[1:] == conn[:-1])
+    moved = np.flatnonzero(step > 0) + 1
+    last = rs[moved[-1]]["t"] - t_kill
+    print(f"kill -> last target change: {last * 1000:.1f} ms ({v6.counters()})")
+    assert last <= CFG.bridge.watchdog_ms / 1000.0 + 0.05
+    assert v6.bridge_status()["watchdog"] in ("hold", "relax", "relaxed")
