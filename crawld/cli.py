@@ -26,6 +26,7 @@ TARGETS = {
     "bench.cpg": "crawld.benches.cpg:main",
     "bench.loop": "crawld.benches.loop:main",
     "bench.latency": "crawld.benches.latency:main",
+    "bench.lola": "crawld.benches.lola:main",
     "bench.sim": "crawld.benches.sim:main",
     "bench.soak": "crawld.benches.soak:main",
     "bench.tick": "crawld.benches.tick:main",
@@ -161,7 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="benchmarks (figures for docs/benchmarks.md)")
     bsub = p.add_subparsers(dest="bench_kind", required=True)
-    for kind in ("cpg", "loop", "latency", "sim", "soak", "tick"):
+    for kind in ("cpg", "loop", "latency", "lola", "sim", "soak", "tick"):
         b = bsub.add_parser(kind)
         _common(b)
         b.add_argument("--seconds", type=float)
