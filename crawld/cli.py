@@ -27,6 +27,7 @@ TARGETS = {
     "bench.cpg": "crawld.benches.cpg:main",
     "bench.loop": "crawld.benches.loop:main",
     "bench.latency": "crawld.benches.latency:main",
+    "bench.lola": "crawld.benches.lola:main",
     "bench.sim": "crawld.benches.sim:main",
     "bench.soak": "crawld.benches.soak:main",
     "bench.tick": "crawld.benches.tick:main",
@@ -46,6 +47,16 @@ def _endpoints(p: argparse.ArgumentParser, robot: bool = True) -> None:
         p.add_argument("--robot", metavar="R", help="robot name (keys crawl/R/...)")
     p.add_argument("--listen", metavar="EP", action="append", help="zenoh listen endpoint")
     p.add_argument("--connect", metavar="EP", action="append", help="zenoh connect endpoint")
+
+
+def _count(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {n}")
+    return n
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -101,6 +112,11 @@ def build_parser() -> argparse.ArgumentParser:
                        ("--short-at", "send a frame with a short Position array as frame N"),
                        ("--drop-at", "close the connection at frame N")):
         p.add_argument(flag, metavar="N", type=int, action="append", help=what)
+    p.add_argument("--fuzz", metavar="N", type=_count, default=0,
+                   help="hostile LoLA: N malformed frames around the good ones")
+    p.add_argument("--fuzz-seed", metavar="S", type=_count, default=0)
+    p.add_argument("--fuzz-burst", metavar="K", type=_count, default=20,
+                   help="malformed frames around each good frame while fuzzing")
 
     p = sub.add_parser("ctl", help="command a running daemon")
     _common(p)
@@ -154,7 +170,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="benchmarks (figures for docs/benchmarks.md)")
     bsub = p.add_subparsers(dest="bench_kind", required=True)
-    for kind in ("cpg", "loop", "latency", "sim", "soak", "tick"):
+    for kind in ("cpg", "loop", "latency", "lola", "sim", "soak", "tick"):
         b = bsub.add_parser(kind)
         _common(b)
         b.add_argument("--seconds", type=float)
