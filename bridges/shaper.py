@@ -23,7 +23,8 @@ class Shaper:
     Phases: idle (never engaged) · ramp (stiffness rising toward the command, no positions) ·
     interp (first motion: measured angles → command over interp_s) · track (commands as they
     come) · hold / relax / relaxed (watchdog: measured positions sent once, or with
-    hold_measured=False nothing new, the last target stays; then stiffness ramped to 0). Stiffness never rises faster than 1 per ramp_s; it may fall at once.
+    hold_measured=False nothing new, the last target stays; then stiffness ramped to 0).
+    Stiffness never rises faster than 1 per ramp_s; it may fall at once.
     step() returns (positions or None, stiffness or None): None = send nothing.
     """
 
