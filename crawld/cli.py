@@ -21,6 +21,7 @@ TARGETS = {
     "virtual-lola": "bridges.virtual_lola:main",
     "ctl": "crawld.ctl:main",
     "view": "crawld.view:main",
+    "acl": "crawld.acl:main",
     "cpg": "crawld.cpgtool:main",
     "report": "crawld.report:main",
     "sweep": "crawld.sweep:main",
@@ -137,6 +138,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--connect", metavar="EP", action="append")
     p.add_argument("--rerun", metavar="SPEC", help="spawn (default)|serve|connect=URL|save=FILE.rrd")
     p.add_argument("--seconds", type=float, metavar="S", help="stop after S s (default: Ctrl-C)")
+
+    p = sub.add_parser("acl", help="a lab router config: credentials and ACL per robot")
+    _common(p)
+    p.add_argument("--robots", required=True, metavar="R,R,...", help="robot names")
+    p.add_argument("--operator", action="append", default=[], metavar="NAME=R,R|*",
+                   help="an operator and the robots it may command (repeatable)")
+    p.add_argument("--viewer", action="append", default=[], metavar="NAME",
+                   help="a read-only user (repeatable)")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--users-file", metavar="PATH",
+                   help="where the router will read users.txt (default DIR/users.txt)")
 
     p = sub.add_parser("cpg", help="the CPG alone, open loop")
     _common(p)

@@ -1,0 +1,141 @@
+"""`crawld acl`: a lab's zenoh router config with one set of credentials per robot, generated
+from a list of robots, operators and viewers (deploy/install.sh --robots calls it).
+
+The shipped config/zenoh/router.json5 is the one-robot template: its rules are written for
+`crawl/*/…` and its policies for three users (operator, daemon, bridge). Here every rule is
+instantiated once per robot with `crawl/{robot}/…`, so
+- `daemon-R` and `bridge-R` may only do, under `crawl/R/**`, what the template lets the daemon
+  and the bridge do (nao1's bridge cannot publish a sensor sample or a command for nao2);
+- an operator is granted robots by name (or `*`, every robot) and commands only those;
+- a viewer reads status, state, bridge status and liveliness of every robot and commands none.
+Nothing else changes: authentication (usrpwd), default deny, no gossip. Each user gets a client
+json5 (the template's daemon/bridge/operator one with its username and password).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import secrets
+import sys
+from pathlib import Path
+
+import zenoh
+
+ROOT = Path(__file__).resolve().parent.parent
+TEMPLATES = ROOT / "config" / "zenoh"
+NAME = re.compile(r"^[A-Za-z0-9_-]{1,32}$")  # a robot or user name: one key chunk, no wildcard
+# what a viewer may do: the operator's observing rules, never its command rule
+VIEWER_RULES = ("operator-observe", "operator-updates")
+VIEWER_REPLIES = {"id": "viewer-replies", "permission": "allow", "flows": ["egress"],
+                  "messages": ["reply"], "key_exprs": ["crawl/*/status", "crawl/*/bridge/status"]}
+
+
+def _set(v):
+    """Only what is set: zenoh's reader fills every unset field of a section with null."""
+    if isinstance(v, dict):
+        return {k: _set(x) for k, x in v.items() if x is not None and _set(x) != {}}
+    return v
+
+
+def _json5(path: Path) -> dict:
+    """A json5 file as a dict, parsed by zenoh's own config reader (the format it reads)."""
+    conf = zenoh.Config.from_json5(path.read_text())
+    return _set({k: json.loads(conf.get_json(k)) for k in ("mode", "listen", "connect",
+                                                             "scouting", "transport",
+                                                             "access_control")})
+
+
+def _scoped(rule: dict, scope: str) -> dict:
+    """The template rule for one robot (scope: a name, or * for every robot)."""
+    r = dict(rule)
+    r["id"] = f"{rule['id']}@{scope}"
+    r["key_exprs"] = [k.replace("crawl/*/", f"crawl/{scope}/", 1) for k in rule["key_exprs"]]
+    return r
+
+
+def router_acl(template: dict, robots: list[str], operators: dict[str, list[str]],
+               viewers: list[str]) -> dict:
+    """access_control for the lab: the template's rules per robot, one policy per user."""
+    rules = {r["id"]: r for r in template["rules"]}
+    by_role = {p["id"]: p["rules"] for p in template["policies"]}
+    out_rules, subjects, policies = {}, [], []
+
+    def grant(user: str, role_rules, scopes) -> None:
+        ids = []
+        for scope in scopes:
+            for rid in role_rules:
+                rule = _scoped(rules[rid] if rid in rules else VIEWER_REPLIES, scope)
+                out_rules[rule["id"]] = rule
+                ids.append(rule["id"])
+        subjects.append({"id": user, "usernames": [user]})
+        policies.append({"id": user, "rules": ids, "subjects": [user]})
+
+    for robot in robots:
+        grant(f"daemon-{robot}", by_role["daemon"], [robot])
+        grant(f"bridge-{robot}", by_role["bridge"], [robot])
+    for user, granted in operators.items():
+        grant(user, by_role["operator"], ["*"] if "*" in granted else granted)
+    for user in viewers:
+        grant(user, [*VIEWER_RULES, "viewer-replies"], ["*"])
+    return {"enabled": True, "default_permission": "deny", "rules": list(out_rules.values()),
+            "subjects": subjects, "policies": policies}
+
+
+def generate(robots: list[str], operators: dict[str, list[str]], viewers: list[str],
+             users_file: str, passwords: dict[str, str] | None = None,
+             templates: Path = TEMPLATES) -> dict[str, str]:
+    """File name → text: router.json5, users.txt and one client json5 per user."""
+    for name in [*robots, *operators, *viewers]:
+        if not NAME.match(name):
+            raise ValueError(f"name {name!r}: allowed: 1-32 of A-Z a-z 0-9 _ -")
+    for user, granted in operators.items():
+        unknown = [g for g in granted if g != "*" and g not in robots]
+        if unknown or not granted:
+            raise ValueError(f"operator {user}: robots {granted}: allowed: {robots} or *")
+    router = _json5(templates / "router.json5")
+    router["access_control"] = router_acl(router["access_control"], robots, operators, viewers)
+    router["transport"]["auth"]["usrpwd"]["dictionary_file"] = users_file
+    pw = dict(passwords or {})
+    files = {"router.json5": json.dumps(router, indent=2) + "\n"}
+    roles = [(f"{role}-{r}", role) for r in robots for role in ("daemon", "bridge")]
+    roles += [(u, "operator") for u in [*operators, *viewers]]
+    for user, role in roles:
+        client = _json5(templates / f"{role}.json5")
+        client.pop("access_control", None)
+        client.pop("listen", None)
+        pw.setdefault(user, secrets.token_urlsafe(18))
+        client["transport"] = {"auth": {"usrpwd": {"user": user, "password": pw[user]}}}
+        files[f"{user}.json5"] = json.dumps(client, indent=2) + "\n"
+    files["users.txt"] = "".join(f"{u}:{pw[u]}\n" for u, _ in roles)
+    return files
+
+
+def _grants(items: list[str]) -> dict[str, list[str]]:
+    out = {}
+    for item in items:
+        user, sep, robots = item.partition("=")
+        if not sep:
+            raise ValueError(f"--operator {item!r}: expected NAME=ROBOT[,ROBOT...] or NAME=*")
+        out[user] = [r for r in robots.split(",") if r]
+    return out
+
+
+def main(args, cfg) -> int:
+    try:
+        robots = [r for r in args.robots.split(",") if r]
+        if not robots:
+            raise ValueError("--robots: at least one robot name")
+        files = generate(robots, _grants(args.operator), args.viewer,
+                         args.users_file or str(Path(args.out) / "users.txt"))
+    except ValueError as e:
+        print(f"crawld acl: {e}", file=sys.stderr)
+        return 1
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for name, text in files.items():
+        path = out / name
+        path.write_text(text)
+        path.chmod(0o644 if name == "router.json5" else 0o600)  # credentials: owner only
+    print(f"crawld acl: {len(files)} files in {out} for robots {', '.join(robots)}")
+    return 0
