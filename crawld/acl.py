@@ -121,16 +121,34 @@ def _grants(items: list[str]) -> dict[str, list[str]]:
     return out
 
 
+def _read_passwords(path: Path) -> dict[str, str]:
+    if not path.exists():
+        return {}
+    pairs = (line.split("=", 1) for line in path.read_text().splitlines()
+             if "=" in line and not line.startswith("#"))
+    return {user.strip(): pw.strip() for user, pw in pairs}
+
+
 def main(args, cfg) -> int:
+    keep = Path(args.passwords) if args.passwords else None
     try:
         robots = [r for r in args.robots.split(",") if r]
         if not robots:
             raise ValueError("--robots: at least one robot name")
+        passwords = _read_passwords(keep) if keep else {}
         files = generate(robots, _grants(args.operator), args.viewer,
-                         args.users_file or str(Path(args.out) / "users.txt"))
+                         args.users_file or str(Path(args.out) / "users.txt"), passwords)
     except ValueError as e:
         print(f"crawld acl: {e}", file=sys.stderr)
         return 1
+    if keep:  # the same passwords next time: a second install renders the same files
+        users = dict(line.split(":", 1) for line in files["users.txt"].splitlines())
+        text = ("# zenoh usrpwd passwords of the lab (crawld acl)\n"
+                + "".join(f"{u}={pw}\n" for u, pw in users.items()))
+        if not keep.exists() or keep.read_text() != text:  # untouched when nothing is new
+            keep.parent.mkdir(parents=True, exist_ok=True)
+            keep.write_text(text)
+            keep.chmod(0o600)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     for name, text in files.items():

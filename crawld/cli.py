@@ -149,6 +149,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--users-file", metavar="PATH",
                    help="where the router will read users.txt (default DIR/users.txt)")
+    p.add_argument("--passwords", metavar="FILE",
+                   help="keep the passwords here (user=password lines): reused, missing ones added")
 
     p = sub.add_parser("cpg", help="the CPG alone, open loop")
     _common(p)

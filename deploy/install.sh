@@ -2,7 +2,12 @@
 # Install crawld as systemd services on the robot host (docs/deploy.md).
 #
 #   deploy/install.sh [--prefix P] [--destdir D] [--no-venv] [--no-user] [--python PY]
-#                     [--pip-args "ARGS"] [--uninstall]
+#                     [--pip-args "ARGS"] [--robots R,R,... [--operators "NAME=R,R NAME=*"]
+#                     [--viewers "NAME ..."]] [--uninstall]
+#
+# --robots: a lab router: credentials and access control per robot (crawld acl, docs/deploy.md);
+# P/etc/crawld/zenoh/ then also holds daemon-R, bridge-R and one json5 per operator and viewer
+# (default operator: "operator=*"), and lab-secrets.env (their passwords, kept across runs).
 #
 # Lays out (P = --prefix, default empty, i.e. /):
 #   P/opt/crawld/venv              Python venv with crawld[naoqi] (skipped with --no-venv)
@@ -26,8 +31,11 @@ PYTHON=python3
 PIP_ARGS=""
 UNINSTALL=0
 SERVICE_USER=crawld
+ROBOTS=""
+OPERATORS="operator=*"
+VIEWERS=""
 
-usage() { sed -n '2,4p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,5p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "install.sh: $*" >&2; exit 1; }
 say() { echo "install.sh: $*"; }
 
@@ -41,6 +49,9 @@ while [[ $# -gt 0 ]]; do
         --no-user) WITH_USER=0; shift ;;
         --python) PYTHON=${2:?--python needs an interpreter}; shift 2 ;;
         --pip-args) PIP_ARGS=${2?--pip-args needs a value}; shift 2 ;;
+        --robots) ROBOTS=${2:?--robots needs R,R,...}; shift 2 ;;
+        --operators) OPERATORS=${2?--operators needs "NAME=R,R ..."}; shift 2 ;;
+        --viewers) VIEWERS=${2?--viewers needs "NAME ..."}; shift 2 ;;
         --uninstall) UNINSTALL=1; shift ;;
         -h|--help) usage; exit 0 ;;
         *) usage >&2; die "unknown option $1" ;;
@@ -154,37 +165,6 @@ fi
 source "$SECRETS"
 echo "$(sha "$SECRETS") $(rel "$SECRETS")" >> "$STAGE/MANIFEST"
 
-render_zenoh() {
-    relocate "$1" | sed -e "s#@OPERATOR_PASSWORD@#$OPERATOR_PASSWORD#g" \
-        -e "s#@DAEMON_PASSWORD@#$DAEMON_PASSWORD#g" -e "s#@BRIDGE_PASSWORD@#$BRIDGE_PASSWORD#g"
-}
-for f in router daemon bridge operator; do
-    render_zenoh "$SRC/config/zenoh/$f.json5" > "$STAGE/$f.json5"
-done
-printf 'operator:%s\ndaemon:%s\nbridge:%s\n' \
-    "$OPERATOR_PASSWORD" "$DAEMON_PASSWORD" "$BRIDGE_PASSWORD" > "$STAGE/users.txt"
-relocate "$SRC/deploy/crawld.toml" > "$STAGE/crawld.toml"
-sed -e "1s#.*#\#!$OPT/venv/bin/python#" "$SRC/deploy/crawld-router" > "$STAGE/crawld-router"
-for u in "${UNITS[@]}"; do relocate "$SRC/deploy/systemd/$u" > "$STAGE/$u"; done
-
-put "$STAGE/crawld.toml" "$DESTDIR$ETC/crawld.toml" 644 config
-put "$STAGE/router.json5" "$DESTDIR$ETC/zenoh/router.json5" 644 config
-put "$STAGE/daemon.json5" "$DESTDIR$ETC/zenoh/daemon.json5" 640 config
-put "$STAGE/bridge.json5" "$DESTDIR$ETC/zenoh/bridge.json5" 640 config
-put "$STAGE/operator.json5" "$DESTDIR$ETC/zenoh/operator.json5" 600 config
-put "$STAGE/users.txt" "$DESTDIR$ETC/zenoh/users.txt" 640
-put "$STAGE/crawld-router" "$DESTDIR$OPT/bin/crawld-router" 755
-put "$SRC/docs/deploy.md" "$DESTDIR$OPT/share/doc/deploy.md" 644
-for u in "${UNITS[@]}"; do put "$STAGE/$u" "$DESTDIR$UNITDIR/$u" 644; done
-
-# The service user reads the credentials it needs; nobody else does.
-if [[ $HOST == 1 ]] && getent group "$SERVICE_USER" > /dev/null; then
-    for f in daemon.json5 bridge.json5 users.txt; do
-        p="$ROOT/etc/crawld/zenoh/$f"
-        [[ $(stat -c %G "$p") == "$SERVICE_USER" ]] || { chgrp "$SERVICE_USER" "$p"; CHANGED+=("$p group"); }
-    done
-fi
-
 if [[ $WITH_VENV == 1 ]]; then
     VENV="$DESTDIR$OPT/venv"
     if [[ ! -x $VENV/bin/python ]]; then
@@ -201,6 +181,65 @@ if [[ $WITH_VENV == 1 ]]; then
         CHANGED+=("$(rel "$VENV") (crawld from $SRC)")
     fi
 fi
+
+render_zenoh() {
+    relocate "$1" | sed -e "s#@OPERATOR_PASSWORD@#$OPERATOR_PASSWORD#g" \
+        -e "s#@DAEMON_PASSWORD@#$DAEMON_PASSWORD#g" -e "s#@BRIDGE_PASSWORD@#$BRIDGE_PASSWORD#g"
+}
+for f in router daemon bridge operator; do
+    render_zenoh "$SRC/config/zenoh/$f.json5" > "$STAGE/$f.json5"
+done
+printf 'operator:%s\ndaemon:%s\nbridge:%s\n' \
+    "$OPERATOR_PASSWORD" "$DAEMON_PASSWORD" "$BRIDGE_PASSWORD" > "$STAGE/users.txt"
+relocate "$SRC/deploy/crawld.toml" > "$STAGE/crawld.toml"
+sed -e "1s#.*#\#!$OPT/venv/bin/python#" "$SRC/deploy/crawld-router" > "$STAGE/crawld-router"
+for u in "${UNITS[@]}"; do relocate "$SRC/deploy/systemd/$u" > "$STAGE/$u"; done
+# A lab: the router's ACL and users per robot (crawld acl, with the crawld just installed, or
+# this Python with --no-venv) replace the one-robot router.json5 and users.txt.
+LAB_FILES=()
+if [[ -n $ROBOTS ]]; then
+    ACL_PY=$PYTHON
+    [[ $WITH_VENV == 1 ]] && ACL_PY="$DESTDIR$OPT/venv/bin/python"
+    LAB_SECRETS="$DESTDIR$ETC/zenoh/lab-secrets.env"
+    acl_args=(--robots "$ROBOTS" --out "$STAGE/lab" --users-file "$ETC/zenoh/users.txt"
+              --passwords "$LAB_SECRETS")
+    for o in $OPERATORS; do acl_args+=(--operator "$o"); done
+    for v in $VIEWERS; do acl_args+=(--viewer "$v"); done
+    [[ -f $LAB_SECRETS ]] || CHANGED+=("$(rel "$LAB_SECRETS")")
+    (cd "$SRC" && "$ACL_PY" -m crawld.cli acl "${acl_args[@]}" > /dev/null) \
+        || die "crawld acl failed (robots $ROBOTS, operators $OPERATORS, viewers $VIEWERS)"
+    echo "$(sha "$LAB_SECRETS") $(rel "$LAB_SECRETS")" >> "$STAGE/MANIFEST"
+    for f in router.json5 operator.json5 users.txt; do  # the lab's, in their usual place
+        [[ -f $STAGE/lab/$f ]] && mv "$STAGE/lab/$f" "$STAGE/$f"
+    done
+    for f in "$STAGE"/lab/*.json5; do LAB_FILES+=("$(basename "$f")"); done
+fi
+
+put "$STAGE/crawld.toml" "$DESTDIR$ETC/crawld.toml" 644 config
+put "$STAGE/router.json5" "$DESTDIR$ETC/zenoh/router.json5" 644 config
+put "$STAGE/daemon.json5" "$DESTDIR$ETC/zenoh/daemon.json5" 640 config
+put "$STAGE/bridge.json5" "$DESTDIR$ETC/zenoh/bridge.json5" 640 config
+put "$STAGE/operator.json5" "$DESTDIR$ETC/zenoh/operator.json5" 600 config
+put "$STAGE/users.txt" "$DESTDIR$ETC/zenoh/users.txt" 640
+put "$STAGE/crawld-router" "$DESTDIR$OPT/bin/crawld-router" 755
+put "$SRC/docs/deploy.md" "$DESTDIR$OPT/share/doc/deploy.md" 644
+for u in "${UNITS[@]}"; do put "$STAGE/$u" "$DESTDIR$UNITDIR/$u" 644; done
+SERVICE_FILES=(daemon.json5 bridge.json5 users.txt)
+for f in "${LAB_FILES[@]}"; do  # the robots' own credentials for the service user, the rest 0600
+    case $f in
+        daemon-*|bridge-*) put "$STAGE/lab/$f" "$DESTDIR$ETC/zenoh/$f" 640; SERVICE_FILES+=("$f") ;;
+        *) put "$STAGE/lab/$f" "$DESTDIR$ETC/zenoh/$f" 600 ;;
+    esac
+done
+
+# The service user reads the credentials it needs; nobody else does.
+if [[ $HOST == 1 ]] && getent group "$SERVICE_USER" > /dev/null; then
+    for f in "${SERVICE_FILES[@]}"; do
+        p="$ROOT/etc/crawld/zenoh/$f"
+        [[ $(stat -c %G "$p") == "$SERVICE_USER" ]] || { chgrp "$SERVICE_USER" "$p"; CHANGED+=("$p group"); }
+    done
+fi
+
 
 sort -k2 "$STAGE/MANIFEST" > "$STAGE/MANIFEST.sorted"
 if ! cmp -s "$STAGE/MANIFEST.sorted" "$MANIFEST"; then

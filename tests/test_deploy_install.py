@@ -4,6 +4,7 @@ edited configs kept, DESTDIR staging, upgrades, and (slow) the venv step."""
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import shutil
 import subprocess
@@ -95,6 +96,31 @@ def test_uninstall_removes_every_installed_file(tmp_path):
     assert not (tmp_path / "opt/crawld").exists() and not (tmp_path / "etc/crawld").exists()
     r = install("--prefix", tmp_path, "--uninstall")  # nothing left: still fine
     assert "nothing installed" in r.stdout
+
+
+LAB = ("--robots", "nao1,nao2", "--operators", "alice=nao1 bob=*", "--viewers", "carol",
+       "--python", sys.executable)
+
+
+def test_a_lab_install_has_credentials_per_robot_kept_across_runs_and_removed_by_uninstall(
+        tmp_path):
+    install("--prefix", tmp_path, "--no-venv", *LAB)
+    z = tmp_path / "etc/crawld/zenoh"
+    users = [line.split(":")[0] for line in (z / "users.txt").read_text().splitlines()]
+    assert users == ["daemon-nao1", "bridge-nao1", "daemon-nao2", "bridge-nao2", "alice", "bob",
+                     "carol"]
+    router = json.loads((z / "router.json5").read_text())
+    assert router["transport"]["auth"]["usrpwd"]["dictionary_file"] == str(z / "users.txt")
+    policies = {p["id"]: p["rules"] for p in router["access_control"]["policies"]}
+    assert all(r.endswith("@nao1") for r in policies["bridge-nao1"])
+    assert {r.rsplit("@", 1)[1] for r in policies["alice"]} == {"nao1"}
+    for f, mode in (("bridge-nao2.json5", 0o640), ("alice.json5", 0o600), ("users.txt", 0o640)):
+        assert (z / f).stat().st_mode & 0o777 == mode, f
+    before = files(tmp_path)
+    r = install("--prefix", tmp_path, "--no-venv", *LAB)  # the same passwords: nothing changes
+    assert "nothing changed" in r.stdout and files(tmp_path) == before
+    install("--prefix", tmp_path, "--uninstall")
+    assert files(tmp_path) == {}
 
 
 def test_an_edited_config_survives_reinstall_and_uninstall(tmp_path):

@@ -1,0 +1,90 @@
+"""A lab of four simulated NAOs (MuJoCo, realtime) through one crawld-router configured by
+`crawld acl`: each robot's bridge and daemon with their own credentials, the operator's
+`crawld ctl` and `ctl fleet` through the same router; all real processes on loopback."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from crawld.zsession import free_port
+
+from ..conftest import ROOT, run_cli, wait_for
+
+ROBOTS = ("nao1", "nao2", "nao3", "nao4")
+TOML = os.path.join(ROOT, "deploy", "crawld.toml")  # as the units run: clients of the router
+COMMON = ("--config", TOML, "--set", "loop.mlockall=false", "--set", "loop.rt_priority=0",
+          "--set", "daemon.bridge_timeout_ms=1000")  # a loaded 2-core box starves realtime sims
+
+
+@pytest.fixture
+def lab(tmp_path, procs):
+    r = run_cli("acl", "--robots", ",".join(ROBOTS), "--operator", "bob=*", "--out",
+                str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    port = free_port()
+    for f in tmp_path.glob("*.json5"):
+        text = f.read_text()
+        for ep in ("tcp/0.0.0.0:7447", "tcp/127.0.0.1:7447", "tcp/robot-host:7447"):
+            text = text.replace(ep, f"tcp/127.0.0.1:{port}")
+        f.write_text(text)
+    router = subprocess.Popen([sys.executable, os.path.join(ROOT, "deploy", "crawld-router"),
+                               "--config", str(tmp_path / "router.json5")], cwd=ROOT,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                              start_new_session=True)
+    bridges = {}
+    try:
+        for robot in ROBOTS:
+            bridges[robot] = procs("bridge", "mujoco", "--realtime", "--robot", robot, *COMMON,
+                                   "--set", f"zenoh.config_file={tmp_path}/bridge-{robot}.json5")
+            procs("run", "--bridge", "sim", "--robot", robot, *COMMON,
+                  "--set", f"zenoh.config_file={tmp_path}/daemon-{robot}.json5")
+        yield {"bob": ("--config", TOML, "--set", f"zenoh.config_file={tmp_path}/bob.json5"),
+               "bridges": bridges}
+    finally:
+        router.send_signal(signal.SIGTERM)
+        try:
+            router.wait(10)
+        except subprocess.TimeoutExpired:
+            router.kill()
+            router.wait()
+
+
+def fleet(lab) -> dict:
+    r = run_cli("ctl", "fleet", "--json", "--timeout", "2", *lab["bob"])
+    if r.returncode != 0:
+        return {}
+    return {row["robot"]: row for row in json.loads(r.stdout.strip().splitlines()[-1])["robots"]}
+
+
+def modes(lab) -> dict:
+    return {name: (row.get("mode"), row.get("fault")) for name, row in fleet(lab).items()}
+
+
+@pytest.mark.slow
+def test_four_robots_through_one_router_commanded_one_at_a_time_and_one_lost_alone(lab):
+    for robot in ROBOTS:
+        r = run_cli("ctl", "--robot", robot, "--wait", "90", *lab["bob"], "start")
+        assert r.returncode == 0, (robot, r.stderr)
+    crawling = {r: ("crawling", "") for r in ROBOTS}
+    wait_for(lambda: modes(lab) == crawling, timeout=60, every=0.5, what="all four crawling")
+
+    assert run_cli("ctl", "--robot", "nao1", *lab["bob"], "speed", "1.5").returncode == 0
+    assert run_cli("ctl", "--robot", "nao3", *lab["bob"], "turn", "0.5").returncode == 0
+    rows = fleet(lab)
+    assert {r: (rows[r]["speed"], rows[r]["turn"]) for r in ROBOTS} == {
+        "nao1": (1.5, 0.0), "nao2": (1.0, 0.0), "nao3": (1.0, 0.5), "nao4": (1.0, 0.0)}, rows
+
+    lab["bridges"]["nao2"].kill()
+    lost = wait_for(lambda: (lambda m: m if m.get("nao2", (None,))[0] == "fault" else None)(
+        modes(lab)), timeout=30, every=0.3, what="nao2 faulted")
+    assert lost["nao2"] == ("fault", "bridge lost"), lost
+    assert {r: lost[r] for r in ("nao1", "nao3", "nao4")} == {
+        r: ("crawling", "") for r in ("nao1", "nao3", "nao4")}, lost
+    rows = fleet(lab)
+    assert rows["nao2"]["bridge_alive"] is False and rows["nao1"]["bridge_connected"] is True
