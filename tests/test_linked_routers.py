@@ -1,0 +1,91 @@
+"""Two linked crawld-routers, the multi-site shape (docs/deploy.md): a lab router A and a robot
+host's router B that connects to it. A daemon on B is commanded by an operator on A, and its
+liveliness and status cross back; real router processes and client sessions on loopback."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+import zenoh
+
+from crawld.zsession import free_port, reply_json
+
+from .conftest import ROOT, wait_for
+
+
+def router_config(path, listen: int, connect: int | None = None) -> str:
+    conf = {"mode": "router", "listen": {"endpoints": [f"tcp/127.0.0.1:{listen}"]},
+            "connect": {"endpoints": [f"tcp/127.0.0.1:{connect}"] if connect else []},
+            "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}}}
+    path.write_text(json.dumps(conf))
+    return str(path)
+
+
+def client(port: int) -> zenoh.Session:
+    conf = {"mode": "client", "connect": {"endpoints": [f"tcp/127.0.0.1:{port}"]},
+            "scouting": {"multicast": {"enabled": False}}}
+    return zenoh.open(zenoh.Config.from_json5(json.dumps(conf)))
+
+
+@pytest.fixture
+def routers(tmp_path):
+    a, b = free_port(), free_port()
+    procs = [subprocess.Popen([sys.executable, os.path.join(ROOT, "deploy", "crawld-router"),
+                               "--config", router_config(tmp_path / f"{name}.json5", *ports)],
+                              cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                              text=True, start_new_session=True)
+             for name, ports in (("a", (a,)), ("b", (b, a)))]
+    try:
+        yield a, b
+    finally:
+        for p in procs:
+            p.send_signal(signal.SIGTERM)
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+
+def test_an_operator_on_the_lab_router_commands_a_robot_behind_the_robot_hosts_router(routers):
+    a, b = routers
+    got = []
+    daemon = wait_for(lambda: _open(b), timeout=20, every=0.1, what="daemon on router B")
+    operator = wait_for(lambda: _open(a), timeout=20, every=0.1, what="operator on router A")
+    try:
+        ents = [daemon.declare_queryable("crawl/nao3/cmd/speed",
+                                         lambda q: (got.append(q.payload.to_string()),
+                                                    reply_json(q, {"ok": True}))),
+                daemon.declare_queryable("crawl/nao3/status",
+                                         lambda q: reply_json(q, {"robot": "nao3"},
+                                                              key="crawl/nao3/status")),
+                daemon.liveliness().declare_token("crawl/nao3/alive/daemon")]
+
+        def answered():
+            return [r for r in operator.get("crawl/nao3/cmd/speed", payload="1.5", timeout=1.0)
+                    if r.ok is not None]
+        assert wait_for(answered, timeout=20, every=0.2, what="the command across A and B")
+        assert "1.5" in got
+        tokens = {str(r.ok.key_expr) for r in
+                  operator.liveliness().get("crawl/*/alive/*", timeout=2.0) if r.ok is not None}
+        assert tokens == {"crawl/nao3/alive/daemon"}
+        st = [json.loads(r.ok.payload.to_string()) for r in
+              operator.get("crawl/*/status", timeout=2.0) if r.ok is not None]
+        assert st == [{"robot": "nao3"}]
+        for e in ents:
+            e.undeclare()
+    finally:
+        daemon.close()
+        operator.close()
+
+
+def _open(port: int):
+    try:
+        return client(port)
+    except zenoh.ZError:
+        return None  # the router is not listening yet
