@@ -74,14 +74,14 @@ def readable_update(c: Controller, s: Sensor, dt: float):
         c.set_fault("fallen")
     c._ramps(dt)
     ones = np.ones(robot.N_JOINTS)
-    al, ar, stride = c._steer(dt)
+    al, ar, stride, sweep = c._steer(dt)
     x_meas = (extended.measured_x(s.q, c.posture, cfg.extended, stride)
               if cfg.feedback.measured else None)
     if c.speed > 0:
         c.cpg.advance(dt, c.speed, x_meas)
     q = extended.joint_targets(c.cpg.x, c.cpg.y, c.posture, cfg.extended,
                                cfg.cpg.omega_swing * max(c.speed, 1e-3), cfg.cpg.mu, al, ar,
-                               stride)
+                               stride, sweep)
     q = c.posture + c.engage * (q - c.posture)
     q = safety.limit(q, c.q_cmd, safety.slew_step(dt, cfg.safety.slew_scale))
     c.q_cmd, c.stiff_cmd = q, np.clip(ones, 0.0, 1.0)
