@@ -10,7 +10,6 @@ import json
 import sys
 import time
 
-import zenoh
 
 from crawld.zsession import open_session, query_json
 
@@ -117,20 +116,22 @@ def robots_seen(session, timeout: float) -> dict[str, set[str]]:
 
 
 def fleet_rows(session, timeout: float) -> list[dict]:
-    """One row per robot seen: its liveliness and what its daemon's status says (one wildcard
-    query answered by every daemon)."""
+    """One row per robot seen: its liveliness and what its daemon's status says. The status
+    queries go out together, one per robot on its own key (a router's per-robot access control
+    passes `crawl/nao1/status` to nao1's daemon, never a wildcard query)."""
     seen = robots_seen(session, timeout)
+    pending = {robot: session.get(f"crawl/{robot}/status", timeout=timeout)
+               for robot in sorted(seen) if "daemon" in seen[robot]}
     status = {}
-    for reply in session.get("crawl/*/status", timeout=timeout,
-                             consolidation=zenoh.ConsolidationMode.NONE):
-        if reply.ok is not None:
-            obj = json.loads(reply.ok.payload.to_string())
-            status[obj.get("robot") or str(reply.ok.key_expr).split("/")[1]] = obj
+    for robot, replies in pending.items():
+        for reply in replies:
+            if reply.ok is not None:
+                status[robot] = json.loads(reply.ok.payload.to_string())
+                break
     rows = []
-    for robot in sorted(set(seen) | set(status)):
-        st, alive = status.get(robot), seen.get(robot, set())
-        row = {"robot": robot, "daemon": "daemon" in alive or st is not None,
-               "bridge_alive": "bridge" in alive}
+    for robot in sorted(seen):
+        st, alive = status.get(robot), seen[robot]
+        row = {"robot": robot, "daemon": "daemon" in alive, "bridge_alive": "bridge" in alive}
         if st is not None:
             b, lp = st.get("bridge", {}), st.get("loop", {})
             row.update(mode=st.get("mode"), fault=st.get("fault"), speed=st.get("speed"),
