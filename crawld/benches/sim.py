@@ -1,6 +1,6 @@
 """`crawld bench sim [--engine pybullet|mujoco|both]`: lockstep real-time factor of the simulated
-NAO (bridges.simworld on PyBullet, bridges.mjworld on MuJoCo; both: one after the other in this
-process, and the ratio).
+NAO (bridges.simworld on PyBullet, bridges.mjworld on MuJoCo; both: in this process, their
+periods in alternating stretches, and the ratio).
 
 The measured run is what the lockstep bridge does per control period: apply a command, step
 one period of physics, read the sensors. The command is an open-loop crawl (sinusoidal
@@ -90,21 +90,54 @@ def _interleaved(measured: World, replay: World, commands: np.ndarray, period: f
     return spent
 
 
-def measure(engine: str, cfg: Config, seconds: float) -> dict:
-    period = 1.0 / cfg.sim.control_hz
-    periods = round(seconds / period)
-    commands = open_loop_crawl(periods, period)
-    measured, replay = make_world(engine, cfg), make_world(engine, cfg)
-    try:
-        run = _interleaved(measured, replay, commands, period)
-        distance = float(measured.torso_pose()[0][0])
-        # the baseline is only the same physics if both worlds ended bit-identical
-        identical = all(np.array_equal(a, b) for a, b in zip(measured.base_pose(),
-                                                             replay.base_pose()))
-    finally:
-        measured.close()
-        replay.close()
+class _Run:
+    """One engine's measured and replay worlds, its commands and the time spent so far."""
 
+    def __init__(self, engine: str, cfg: Config, seconds: float):
+        self.engine, self.cfg = engine, cfg
+        self.period = 1.0 / cfg.sim.control_hz
+        self.commands = open_loop_crawl(round(seconds / self.period), self.period)
+        self.measured, self.replay = make_world(engine, cfg), make_world(engine, cfg)
+        self.spent: dict[str, float] = {}
+
+    def run(self, lo: int, hi: int) -> None:
+        part = _interleaved(self.measured, self.replay, self.commands[lo:hi], self.period)
+        for k, v in part.items():
+            self.spent[k] = self.spent.get(k, 0.0) + v
+
+    def result(self) -> dict:
+        try:
+            distance = float(self.measured.torso_pose()[0][0])
+            # the baseline is only the same physics if both worlds ended bit-identical
+            identical = all(np.array_equal(a, b) for a, b in zip(self.measured.base_pose(),
+                                                                 self.replay.base_pose()))
+        finally:
+            self.measured.close()
+            self.replay.close()
+        return _figures(self.engine, self.cfg, len(self.commands), self.period, self.spent,
+                        distance, identical)
+
+
+def measure(engine: str, cfg: Config, seconds: float) -> dict:
+    r = _Run(engine, cfg, seconds)
+    r.run(0, len(r.commands))
+    return r.result()
+
+
+def measure_both(cfg: Config, seconds: float, segments: int = 10) -> dict[str, dict]:
+    """Both engines, their periods interleaved in `segments` alternating stretches, so that a
+    change of load on the box falls on both and the ratio stays the engines' own."""
+    runs = [_Run(e, cfg, seconds) for e in ("pybullet", "mujoco")]
+    n = len(runs[0].commands)
+    cuts = [round(i * n / segments) for i in range(segments + 1)]
+    for lo, hi in zip(cuts, cuts[1:]):
+        for r in runs:
+            r.run(lo, hi)
+    return {r.engine: r.result() for r in runs}
+
+
+def _figures(engine: str, cfg: Config, periods: int, period: float, run: dict, distance: float,
+             identical: bool) -> dict:
     sim_s = periods * period
     steps = periods * round(period * cfg.sim.physics_hz)
     physics = run["physics"]
@@ -162,8 +195,8 @@ def main(args, cfg: Config) -> int:
     if engine != "both":
         result = measure(engine, cfg, seconds)
         _print(result)
-    else:  # side by side in this process: the ratio is the figure
-        runs = {e: measure(e, cfg, seconds) for e in ("pybullet", "mujoco")}
+    else:  # side by side in this process, interleaved: the ratio is the figure
+        runs = measure_both(cfg, seconds)
         for r in runs.values():
             _print(r)
         ratio = runs["mujoco"]["realtime_factor"] / runs["pybullet"]["realtime_factor"]
