@@ -21,7 +21,7 @@ import threading
 import time
 
 from crawld.robot import LIMBS
-from crawld.telemetry import open_sink, parse_spec
+from crawld.telemetry import add_footer, open_sink, parse_spec
 from crawld.zsession import open_session
 
 log = logging.getLogger("crawld.view")
@@ -133,5 +133,7 @@ def main(args, cfg) -> int:
         session.close()
         rec.flush()
         rec.disconnect()
+        if kind == "save" and cfg.telemetry.footer == "close":
+            add_footer(target)  # streamed without one (flat memory), as the daemon's recording
     print(json.dumps({"robots": view.samples, "bad_payloads": view.bad, "rerun": url}))
     return 0

@@ -16,7 +16,7 @@ def entities(path) -> dict[str, int]:
 
     rows: dict[str, int] = {}
     with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="RRD file has no footer")
+        warnings.simplefilter("error")  # a recording without its footer fails here
         for chunk in RrdReader(str(path)).stream():
             if not chunk.is_static:
                 rows[chunk.entity_path] = rows.get(chunk.entity_path, 0) + chunk.num_rows
