@@ -139,7 +139,7 @@ def test_almotion_bridge_ramps_stiffness_first_then_streams_then_holds_and_relax
     rate = rate_over(tracked, tracked[-1][1] - 1.5, tracked[-1][1])
     shoulder = np.array([c[3]["angles"][LSP] for c in tracked[-75:]])
     print(f"setAngles while tracking: {rate:.1f}/s, LShoulderPitch p2p {np.ptp(shoulder):.3f} rad")
-    assert rate >= 40 and np.ptp(shoulder) > 0.2
+    assert rate >= 25 and np.ptp(shoulder) > 0.2  # half the 50 Hz stream, as below
 
     after = [c for c in angles if c[1] > t_last]
     hold = after[-1]
@@ -183,7 +183,9 @@ def test_dcm_bridge_sends_timed_aliases_ahead_of_the_dcm_clock(stack):
     np.testing.assert_allclose([v[0] for v in pos[0][3]["values"]],
                                np.delete(q_start, robot.INDEX["RHipYawPitch"]), atol=0.02)
     moving = [c for c in pos if c[0] > first_hard[0]]
-    assert moving and rate_over(moving, moving[-1][1] - 1.5, moving[-1][1]) >= 40
+    # streamed at the bridge's 50 Hz: at least half of it on a loaded 2-core box (36 Hz was seen
+    # in CI); one that stopped streaming or sent only on change would be far below
+    assert moving and rate_over(moving, moving[-1][1] - 1.5, moving[-1][1]) >= 25
 
 
 def test_malformed_commands_are_refused_counted_and_move_nothing(stack):

@@ -66,8 +66,11 @@ def test_daemon_sigkilled_mid_crawl_ten_times_bridge_holds_the_last_targets_with
         since = b["watchdog_since"]
         wait_for(lambda: obs.sensors[-1][1].stamp_ns / 1e9 > since + 0.3, what="samples in hold")
         frozen = [s for _, s in obs.sensors if since <= s.stamp_ns / 1e9 <= since + 0.3]
+        # the last command the observer saw, or one after it that the kill cut off on its way
+        # to the observer but not to the bridge (seen in CI: the bridge held 269, obs saw 268)
         last = max(c.seq for _, c in obs.commands if c.stamp_ns > started)
-        assert {s.ack for s in frozen} == {last}
+        acks = sorted({s.ack for s in frozen})
+        assert len(acks) == 1 and last <= acks[0] <= last + 1, (acks, last)
         assert bridge.p.poll() is None, tail(bridge)
     print(f"\ndaemon SIGKILL → bridge watchdog hold applied (watchdog_since, watchdog "
           f"{CFG.bridge.watchdog_ms:g} ms): {summary(hold)}: {hold}")
