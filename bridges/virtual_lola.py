@@ -5,7 +5,9 @@ stiff it follows its Position command with a first-order lag, limp it stays wher
 torso is held on hands and knees (IMU angles of the crawl posture). What it received is recorded
 as JSON lines (--record). Faults on demand, to test the bridge: --garbage-at N sends bytes that
 are not MessagePack as frame N, --short-at N a map with a short Position array, --drop-at N
-closes the connection at frame N (and takes the next one). --fuzz N plays a hostile LoLA: N
+closes the connection at frame N (and takes the next one). --yaw-rate-dps D: while its joints
+move, the body turns about the vertical at D °/s in the gyroscope, a crawl's drift for the steering
+loop to see (still, it does not turn: a constant rate then would be the gyro's bias). --fuzz N plays a hostile LoLA: N
 malformed frames (bridges/lola_fuzz.py, seeded by --fuzz-seed), --fuzz-burst of them around
 each good frame until all are sent; each recorded reply says how many good and malformed frames
 its connection had carried by then, so a test can tell that only good frames were answered.
@@ -30,10 +32,13 @@ from bridges.lola_frames import FRAME_S, JOINTS
 from crawld import posture
 
 TAU_S = 0.05  # joint lag at full stiffness
+MOVING = 0.1  # rad/s: a joint faster than this, and the body is crawling (it turns, if asked)
 PITCH = 1.0  # rad: the crawl posture's torso pitch
 
 
-def sensor_map(q: np.ndarray, stiffness: np.ndarray) -> dict:
+def sensor_map(q: np.ndarray, stiffness: np.ndarray, yaw_rate: float = 0.0) -> dict:
+    """The sensor frame; yaw_rate (rad/s, left +) is the body turning about the vertical, seen in
+    the pitched torso's gyroscope as R_y(PITCH)ᵀ·(0, 0, yaw_rate)."""
     n = len(JOINTS)
     g = 9.81
     return {
@@ -42,7 +47,7 @@ def sensor_map(q: np.ndarray, stiffness: np.ndarray) -> dict:
         "Battery": [0.9, 0.0, -1.0, 30.0],
         "Current": [0.1] * n,
         "FSR": [0.0] * 8,  # feet in the air: on hands and knees
-        "Gyroscope": [0.0, 0.0, 0.0],
+        "Gyroscope": [-math.sin(PITCH) * yaw_rate, 0.0, math.cos(PITCH) * yaw_rate],
         "Position": [float(v) for v in q],
         "Sonar": [1.0, 1.0],
         "Stiffness": [float(v) for v in stiffness],
@@ -55,7 +60,9 @@ def sensor_map(q: np.ndarray, stiffness: np.ndarray) -> dict:
 
 class VirtualLola:
     def __init__(self, path: str, record: str | None, garbage_at=(), short_at=(), drop_at=(),
-                 fuzz: int = 0, fuzz_seed: int = 0, fuzz_burst: int = 20):
+                 fuzz: int = 0, fuzz_seed: int = 0, fuzz_burst: int = 20,
+                 yaw_rate_dps: float = 0.0):
+        self.yaw_rate, self.moving = math.radians(yaw_rate_dps), False
         self.path, self.garbage_at, self.short_at = path, set(garbage_at), set(short_at)
         self.drop_at = set(drop_at)
         self.fuzz_left, self.fuzz_burst = fuzz, fuzz_burst
@@ -106,7 +113,7 @@ class VirtualLola:
                 if self.frame in self.garbage_at:
                     self._send(conn, unpacker, b"\xc1\xc1\xc1 not msgpack")  # 0xc1: never valid
                 else:
-                    m = sensor_map(self.q, self.stiffness)
+                    m = sensor_map(self.q, self.stiffness, self.yaw_rate * self.moving)
                     if self.frame in self.short_at:
                         m["Position"] = m["Position"][:10]
                     self._send_frame(conn, unpacker, m, valid=self.frame not in self.short_at)
@@ -182,7 +189,9 @@ class VirtualLola:
     def _follow(self, dt: float) -> None:
         stiff = self.stiffness > 0.05
         k = 1.0 - np.exp(-dt * self.stiffness / TAU_S)
-        self.q = np.where(stiff, self.q + k * (self.target - self.q), self.q)
+        q = np.where(stiff, self.q + k * (self.target - self.q), self.q)
+        self.moving = bool(np.max(np.abs(q - self.q)) > MOVING * dt)
+        self.q = q
 
 
 def main(args, cfg) -> int:
@@ -190,6 +199,7 @@ def main(args, cfg) -> int:
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
     v = VirtualLola(args.socket, args.record, args.garbage_at or (), args.short_at or (),
-                    args.drop_at or (), args.fuzz, args.fuzz_seed, args.fuzz_burst)
+                    args.drop_at or (), args.fuzz, args.fuzz_seed, args.fuzz_burst,
+                    args.yaw_rate_dps)
     v.serve(stop)
     return 0

@@ -60,6 +60,16 @@ def _count(text: str) -> int:
     return n
 
 
+def _yaw_rate(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected °/s in [-90, 90], got {text!r}") from None
+    if not -90.0 <= v <= 90.0:  # NaN fails too
+        raise argparse.ArgumentTypeError(f"expected °/s in [-90, 90], got {v}")
+    return v
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="crawld", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
@@ -118,6 +128,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fuzz-seed", metavar="S", type=_count, default=0)
     p.add_argument("--fuzz-burst", metavar="K", type=_count, default=20,
                    help="malformed frames around each good frame while fuzzing")
+    p.add_argument("--yaw-rate-dps", metavar="D", type=_yaw_rate, default=0.0,
+                   help="the body turns about the vertical at D °/s (left +), in the gyroscope")
 
     p = sub.add_parser("ctl", help="command a running daemon")
     _common(p)

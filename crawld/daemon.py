@@ -63,6 +63,7 @@ class Daemon:
         self._sensor_at = 0.0  # monotonic s of the last sample
         self._bridge_alive = False
         self.sensors_refused = 0
+        self.samples = 0  # accepted sensor samples: their rate is the bridge's, as it arrives
         self.cmd_seq = 0
         self._robot_t: float | None = None  # robot time of the sample last ticked on
         self._last = None  # (targets, stiffness) of the last update
@@ -97,6 +98,7 @@ class Daemon:
             return
         with self._cond:
             self._sensor, self._sensor_at = s, time.monotonic()
+            self.samples += 1
             self._cond.notify_all()
 
     def _on_bridge_alive(self, sample: zenoh.Sample) -> None:
@@ -146,7 +148,8 @@ class Daemon:
             "robot": self.robot,
             **snap,
             "bridge": {"connected": connected, "age_ms": None if age is None else round(age, 1),
-                       "alive": self._bridge_alive, "sensors_refused": self.sensors_refused},
+                       "alive": self._bridge_alive, "samples": self.samples,
+                       "sensors_refused": self.sensors_refused},
             "loop": self.ticker.summary(),
             "sensors": self._sensor_view(),
             "telemetry_drops": getattr(self.telemetry, "drops", 0),

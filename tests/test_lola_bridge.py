@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import signal
+import time
 
 import numpy as np
 import pytest
@@ -15,6 +16,7 @@ import pytest
 from bridges import lola
 from crawld import posture, protocol, robot
 from crawld.config import Config
+from crawld.daemon import daemon_keys
 from crawld.zsession import open_session, query_json
 
 from .conftest import endpoint, run_cli, wait_for
@@ -50,6 +52,10 @@ class Lola:
 
     def bridge_status(self) -> dict:
         r = query_json(self.s, protocol.keys(ROBOT)["status"], None, 2.0)
+        return r[1] if r else {}
+
+    def daemon_status(self) -> dict:
+        r = query_json(self.s, daemon_keys(ROBOT)["status"], None, 2.0)
         return r[1] if r else {}
 
     def counters(self) -> dict:
@@ -102,6 +108,14 @@ def test_every_83_hz_frame_is_answered_and_start_ramps_stiffness_before_moving(v
     c = v6.counters()
     # each frame answered (the status may catch the loop between a frame and its reply)
     assert c["frames"] >= 100 and c["frames"] - c["replies"] in (0, 1)
+    # every frame's sample reaches the daemon: over 250 frames (3 s at 83 Hz) the daemon takes
+    # as many samples as the bridge read frames (one may be on its way at either end)
+    n0, f0, t0 = v6.daemon_status()["bridge"]["samples"], c["frames"], time.monotonic()
+    f1 = wait_for(lambda: (lambda f: f if f >= f0 + 250 else None)(v6.counters()["frames"]),
+                  timeout=30, every=0.1, what="250 more frames")
+    n1, t1 = v6.daemon_status()["bridge"]["samples"], time.monotonic()
+    print(f"samples at the daemon: {n1 - n0} for {f1 - f0} frames, {(f1 - f0) / (t1 - t0):.1f} Hz")
+    assert n1 - n0 >= f1 - f0 - 2
     rs = v6.replies()
     stiff = np.array([max(r["Stiffness"]) for r in rs])
     t = np.array([r["t"] for r in rs])
@@ -129,11 +143,21 @@ def test_daemon_loss_holds_the_joints_then_relaxes_them(v6):
     assert v6.ctl("--wait", "60", "start").returncode == 0
     wait_for(lambda: len(v6.replies()) and min(v6.replies()[-1]["Stiffness"]) > 0.99,
              timeout=30, every=0.2, what="full stiffness")
+    t_kill = time.monotonic()  # CLOCK_MONOTONIC: the virtual LoLA's record uses the same clock
     v6.daemon.stop(signal.SIGKILL)
     n0 = len(v6.replies())
     wait_for(lambda: max(v6.replies()[-1]["Stiffness"]) == 0.0, timeout=10, every=0.1,
              what="relaxed after the daemon died")
     after = v6.replies()[n0:]
+    # limp within the configured relax time: the hold starts when the daemon's token goes (at
+    # the latest when the watchdog expires), relax_after_s later (0.5 s here) the stiffness ramps
+    # to 0 over relax_ramp_s (0.5 s); two frames' slack for the virtual LoLA's record
+    soft = next(r["t"] for r in after if max(r["Stiffness"]) < 0.999) - t_kill
+    limp = next(r["t"] for r in after if max(r["Stiffness"]) == 0.0) - t_kill
+    print(f"kill -> stiffness 0: {limp * 1000:.0f} ms, ramp down from {soft * 1000:.0f} ms")
+    slack = 2 * lola.FRAME_S
+    assert soft <= CFG.bridge.watchdog_ms / 1000 + 0.5 + slack
+    assert limp - soft <= 0.5 + slack
     # no new motion after the hold: the positions stay where the watchdog held them
     hold = [r["Position"] for r in after if max(r["Stiffness"]) > 0]
     assert hold and np.ptp(np.array(hold[len(hold) // 2:]), axis=0).max() < 1e-6
@@ -190,9 +214,7 @@ def test_lola_gone_and_back_faults_backs_off_reconnects_and_crawls_again(v6):
 def test_daemon_killed_mid_crawl_no_target_moves_after_its_token_goes(v6):
     """The bridge holds on the daemon's liveliness token going away, not only after the
     watchdog: the last target reaches LoLA within a frame or two of the kill (figures in
-    docs/lola.md); the bound here is the watchdog's, with room for a loaded box."""
-    import time
-
+    docs/lola.md)."""
     assert v6.ctl("--wait", "60", "start").returncode == 0
     wait_for(lambda: _swinging(v6.replies()), timeout=30, every=0.2, what="crawling")
     t_kill = time.monotonic()  # CLOCK_MONOTONIC: the virtual LoLA's record uses the same clock
@@ -209,5 +231,37 @@ def test_daemon_killed_mid_crawl_no_target_moves_after_its_token_goes(v6):
     moved = np.flatnonzero(step > 0) + 1
     last = rs[moved[-1]]["t"] - t_kill
     print(f"kill -> last target change: {last * 1000:.1f} ms ({v6.counters()})")
-    assert last <= CFG.bridge.watchdog_ms / 1000.0 + 0.05
+    assert last <= 0.100  # issue 16: no target moves after <= 100 ms
     assert v6.bridge_status()["watchdog"] in ("hold", "relax", "relaxed")
+
+
+@pytest.mark.parametrize("v6", [("--yaw-rate-dps", "1.2")], indirect=True)
+def test_the_gyro_steers_against_a_drift_and_a_commanded_turn_swaps_al_and_ar(v6):
+    """eq 9 closed on what a V6 senses: the virtual body turns left at 1.2 °/s in LoLA's
+    gyroscope; told to go straight, the loop steers right (Al > Ar in the targets); told to turn
+    left at turn.max_rate_dps (2 °/s at speed 1, more than the drift), it steers left (Ar > Al)."""
+    i_l, i_r = lola.JOINTS.index("LHipRoll"), lola.JOINTS.index("RHipRoll")
+
+    def amps(seconds=2.0):
+        rs = v6.replies()
+        rs = [r for r in rs if r["t"] > rs[-1]["t"] - seconds]
+        q = np.array([r["Position"] for r in rs])
+        return round(float(np.ptp(q[:, i_l])), 3), round(float(np.ptp(q[:, i_r])), 3)
+
+    def effort(sign):
+        def ok():
+            st = v6.daemon_status()
+            return st if st.get("mode") == "crawling" and sign * st["steering_effort"] > 0.2 else None
+        return wait_for(ok, timeout=40, every=0.2, what=f"steering effort of sign {sign}")
+
+    assert v6.ctl("--wait", "60", "start").returncode == 0
+    st = effort(-1)
+    assert st["yaw_rate_dps"] == pytest.approx(1.2, abs=0.2)  # the gyro, through the torso's pitch
+    a = wait_for(lambda: (lambda a: a if a[0] > a[1] + 0.02 else None)(amps()), timeout=10,
+                 every=0.2, what="Al > Ar in the hip roll targets")
+    print(f"turn 0: {st['yaw_rate_dps']} °/s, effort {st['steering_effort']}, hip roll ptp {a}")
+    assert v6.ctl("turn", "1").returncode == 0
+    st = effort(+1)
+    a = wait_for(lambda: (lambda a: a if a[1] > a[0] + 0.02 else None)(amps()), timeout=10,
+                 every=0.2, what="Ar > Al in the hip roll targets")
+    print(f"turn 1: {st['yaw_rate_dps']} °/s, effort {st['steering_effort']}, hip roll ptp {a}")
