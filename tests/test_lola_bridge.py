@@ -265,3 +265,9 @@ def test_the_gyro_steers_against_a_drift_and_a_commanded_turn_swaps_al_and_ar(v6
     a = wait_for(lambda: (lambda a: a if a[1] > a[0] + 0.02 else None)(amps()), timeout=10,
                  every=0.2, what="Ar > Al in the hip roll targets")
     print(f"turn 1: {st['yaw_rate_dps']} °/s, effort {st['steering_effort']}, hip roll ptp {a}")
+
+
+def test_virtual_lola_refuses_a_yaw_rate_outside_its_range():
+    for bad in ("nan", "91", "fast"):
+        r = run_cli("virtual-lola", "--socket", "/nonexistent/robocup", "--yaw-rate-dps", bad)
+        assert r.returncode == 2 and "--yaw-rate-dps" in r.stderr and "[-90, 90]" in r.stderr
