@@ -80,9 +80,11 @@ class BridgeServer:
         self._status = session.declare_queryable(self.keys["status"], self._on_status)
         self._token = session.liveliness().declare_token(self.keys["alive"])
         # the daemon's token going away (a kill closes its zenoh link at once) is the earliest
-        # sign that no command will come: bridges may hold on it rather than on the watchdog
+        # sign that no command will come: every bridge holds on it (daemon_gone) rather than
+        # waiting for the watchdog
         self.daemon_alive = False
         self.daemon_lost = 0  # times the daemon's token went away
+        self._lost_taken = 0
         self._daemon_sub = session.liveliness().declare_subscriber(
             self.keys["daemon_alive"], self._on_daemon_alive, history=True)
         self._extra = []
@@ -108,6 +110,13 @@ class BridgeServer:
             self.daemon_lost += 1
             log.warning("daemon liveliness token gone")
         self.daemon_alive = alive
+
+    def daemon_gone(self) -> bool:
+        """True once for each time the daemon's token went away since the last call."""
+        if self.daemon_lost == self._lost_taken:
+            return False
+        self._lost_taken = self.daemon_lost
+        return True
 
     def latest(self) -> protocol.Command | None:
         with self._cond:

@@ -56,7 +56,6 @@ class LolaBridge:
         self.s_out: np.ndarray | None = None
         self._q_prev = None
         self._ack = 0
-        self._daemon_lost = 0  # server.daemon_lost already acted on
         self._logged = 0
 
     @property
@@ -148,10 +147,9 @@ class LolaBridge:
 
     def step(self, now: float) -> None:
         """One socket read and the frames it completed; connection faults handled."""
-        if self.server.daemon_lost != self._daemon_lost:
+        if self.server.daemon_gone():
             # the daemon's liveliness token is gone (killed, crashed, link cut): hold now rather
             # than after the watchdog, and never apply a command that came in after the last frame
-            self._daemon_lost = self.server.daemon_lost
             self.shaper.daemon_lost(now, self.server.latest())
             self.counters["daemon_lost"] += 1
         try:

@@ -119,6 +119,9 @@ class NaoqiBridge:
             seq=0, stamp_ns=0, sim_time=r.robot_time, ack=self._ack, q=r.q, dq=dq,
             stiffness=r.stiffness, imu_angle=r.imu[:3], gyro=r.imu[3:6], acc=r.imu[6:9],
             battery=min(1.0, max(0.0, r.battery))))
+        if self.server.daemon_gone():  # hold now, not after the watchdog; nothing late applied
+            self.shaper.daemon_lost(now, self.server.latest())
+            self.counters["daemon_lost"] += 1
         q, s = self.shaper.step(now, self.server.latest(), r.q, r.stiffness)
         if s is not None:
             be.send_stiffness(s)

@@ -171,6 +171,10 @@ class SimBridge:
         while not stop.is_set():
             self._serve_requests()
             now = time.monotonic()
+            if self.server.daemon_gone():  # hold now, not after the watchdog; nothing late applied
+                late = self.server.latest()
+                self._applied_seq = late.seq if late is not None else self._applied_seq
+                self.watchdog.expire(now)
             self._take_command(self.server.latest(), now)
             self._step_and_publish(now)
             deadline += self.period
