@@ -5,10 +5,14 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
+import socket
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import pytest
 
@@ -99,3 +103,63 @@ def bench_json(*args: str, timeout: float = 120) -> tuple[list[str], dict]:
     lines = r.stdout.strip().splitlines()
     assert len(lines) > 2, r.stdout  # human lines first
     return lines, json.loads(lines[-1])
+
+
+ROUTER = os.path.join(ROOT, "deploy", "crawld-router")
+SHIPPED_ENDPOINTS = ("tcp/0.0.0.0:7447", "tcp/127.0.0.1:7447", "tcp/robot-host:7447")
+
+
+def point_at(zdir, port: int) -> str:
+    """Every json5 file in zdir with the shipped endpoints (router listener, clients' connect)
+    rewritten to tcp/127.0.0.1:port; returns that endpoint."""
+    ep = f"tcp/127.0.0.1:{port}"
+    for f in Path(zdir).glob("*.json5"):
+        text = f.read_text()
+        for shipped in SHIPPED_ENDPOINTS:
+            text = text.replace(shipped, ep)
+        f.write_text(text)
+    return ep
+
+
+class Router:
+    """A crawld-router process (deploy/crawld-router, or an installed copy) on a router json5,
+    with a real NOTIFY_SOCKET: expect(b"READY=1") waits until it listens. stop() always ends
+    it (SIGTERM, then SIGKILL) and closes the socket."""
+
+    def __init__(self, config, script: str = ROUTER):
+        self.dir = tempfile.mkdtemp(prefix="crawld-notify-")  # short: AF_UNIX paths ≤ 107 bytes
+        self.notify_path = os.path.join(self.dir, "notify.sock")
+        self.notify = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+        self.notify.bind(self.notify_path)
+        self.p = subprocess.Popen(
+            [sys.executable, str(script), "--config", str(config)],
+            cwd=ROOT, env={**os.environ, "NOTIFY_SOCKET": self.notify_path},
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+
+    def expect(self, message: bytes, timeout: float = 20.0) -> None:
+        deadline = time.monotonic() + timeout
+        seen = []
+        while time.monotonic() < deadline:
+            if self.p.poll() is not None and message != b"STOPPING=1":
+                raise AssertionError(f"router exited {self.p.returncode}: {self.p.stdout.read()}")
+            self.notify.settimeout(0.2)
+            try:
+                msg = self.notify.recv(4096)
+            except TimeoutError:
+                continue
+            seen.append(msg)
+            if msg == message:
+                return
+        raise AssertionError(f"no {message!r} from the router within {timeout} s, got {seen}")
+
+    def stop(self) -> int:
+        if self.p.poll() is None:
+            self.p.send_signal(signal.SIGTERM)
+            try:
+                self.p.wait(10)
+            except subprocess.TimeoutExpired:
+                self.p.kill()
+                self.p.wait()
+        self.notify.close()
+        shutil.rmtree(self.dir, ignore_errors=True)
+        return self.p.returncode

@@ -5,17 +5,13 @@ configs; negative checks use an ordering barrier (tests/test_acl_zenoh.py explai
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
-import sys
 
 import pytest
 import zenoh
 
 from crawld.zsession import free_port, reply_json
 
-from .conftest import ROOT, run_cli, wait_for
+from .conftest import Router, point_at, run_cli, wait_for
 
 ROBOTS = ("nao1", "nao2")
 
@@ -27,45 +23,24 @@ def lab(tmp_path_factory):
                 "--operator", "bob=*", "--viewer", "carol", "--out", str(out))
     assert r.returncode == 0, r.stderr
     port = free_port()
-    for f in out.glob("*.json5"):
-        text = f.read_text()
-        for ep in ("tcp/0.0.0.0:7447", "tcp/127.0.0.1:7447", "tcp/robot-host:7447"):
-            text = text.replace(ep, f"tcp/127.0.0.1:{port}")
-        f.write_text(text)
-    router = subprocess.Popen([sys.executable, os.path.join(ROOT, "deploy", "crawld-router"),
-                               "--config", str(out / "router.json5")], cwd=ROOT,
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                              start_new_session=True)
+    point_at(out, port)
+    router = Router(out / "router.json5")
     sessions = {}
 
     def session(user: str) -> zenoh.Session:
         if user not in sessions:
             conf = zenoh.Config.from_json5((out / f"{user}.json5").read_text())
-            sessions[user] = wait_for(lambda: _try_open(conf, router), timeout=20, every=0.1,
-                                      what=f"{user}'s session")
+            sessions[user] = zenoh.open(conf)
         return sessions[user]
 
-    daemons = {r: Daemon(session(f"daemon-{r}"), r) for r in ROBOTS}
     try:
+        router.expect(b"READY=1")  # listening: a client session opens at once
+        daemons = {r: Daemon(session(f"daemon-{r}"), r) for r in ROBOTS}
         yield {"out": out, "port": port, "session": session, "daemons": daemons}
     finally:
         for s in sessions.values():
             s.close()
-        router.send_signal(signal.SIGTERM)
-        try:
-            router.wait(10)
-        except subprocess.TimeoutExpired:
-            router.kill()
-            router.wait()
-
-
-def _try_open(conf, router):
-    if router.poll() is not None:
-        raise AssertionError(f"router exited {router.returncode}: {router.stdout.read()}")
-    try:
-        return zenoh.open(conf)
-    except zenoh.ZError:
-        return None  # the router is not listening yet
+        router.stop()
 
 
 class Daemon:

@@ -11,10 +11,7 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import subprocess
-import sys
-import time
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -23,7 +20,7 @@ import zenoh
 
 from crawld.zsession import free_port, reply_json
 
-from .conftest import ROOT, wait_for
+from .conftest import ROOT, Router, point_at, wait_for
 
 INSTALL = os.path.join(ROOT, "deploy", "install.sh")
 ROBOT = "nao"
@@ -35,55 +32,15 @@ def _install(prefix: Path) -> SimpleNamespace:
                    check=True, capture_output=True, text=True)
     zdir = prefix / "etc/crawld/zenoh"
     port = free_port()
-    for f in zdir.glob("*.json5"):
-        text = f.read_text()
-        for ep in ("tcp/0.0.0.0:7447", "tcp/127.0.0.1:7447", "tcp/robot-host:7447"):
-            text = text.replace(ep, f"tcp/127.0.0.1:{port}")
-        f.write_text(text)
+    point_at(zdir, port)
     secrets = dict(line.split("=", 1) for line in (zdir / "secrets.env").read_text().splitlines()
                    if "=" in line and not line.startswith("#"))
     return SimpleNamespace(prefix=prefix, zdir=zdir, port=port, secrets=secrets)
 
 
-class Router:
-    """The installed crawld-router run as a process, with a real NOTIFY_SOCKET."""
-
-    def __init__(self, inst: SimpleNamespace, tag: str):
-        self.notify_path = str(inst.prefix / f"notify-{tag}.sock")
-        self.notify = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
-        self.notify.bind(self.notify_path)
-        self.p = subprocess.Popen(
-            [sys.executable, str(inst.prefix / "opt/crawld/bin/crawld-router"),
-             "--config", str(inst.zdir / "router.json5")],
-            cwd=ROOT, env={**os.environ, "NOTIFY_SOCKET": self.notify_path},
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
-
-    def expect(self, message: bytes, timeout: float = 20.0) -> None:
-        deadline = time.monotonic() + timeout
-        seen = []
-        while time.monotonic() < deadline:
-            if self.p.poll() is not None and message != b"STOPPING=1":
-                raise AssertionError(f"router exited {self.p.returncode}: {self.p.stdout.read()}")
-            self.notify.settimeout(0.2)
-            try:
-                msg = self.notify.recv(4096)
-            except TimeoutError:
-                continue
-            seen.append(msg)
-            if msg == message:
-                return
-        raise AssertionError(f"no {message!r} from the router within {timeout} s, got {seen}")
-
-    def stop(self) -> int:
-        if self.p.poll() is None:
-            self.p.send_signal(signal.SIGTERM)
-            try:
-                self.p.wait(10)
-            except subprocess.TimeoutExpired:
-                self.p.kill()
-                self.p.wait()
-        self.notify.close()
-        return self.p.returncode
+def _router(inst: SimpleNamespace) -> Router:
+    """The installed crawld-router on the installed router.json5."""
+    return Router(inst.zdir / "router.json5", script=inst.prefix / "opt/crawld/bin/crawld-router")
 
 
 @pytest.fixture(scope="module")
@@ -93,7 +50,7 @@ def inst(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def router(inst):
-    r = Router(inst, "module")
+    r = _router(inst)
     try:
         r.expect(b"READY=1")
         yield r
@@ -282,7 +239,7 @@ def test_operator_with_a_wrong_password_is_refused(inst, router):
 
 def test_router_reports_ready_then_stopping_on_sigterm(tmp_path):
     inst = _install(tmp_path)
-    r = Router(inst, "own")
+    r = _router(inst)
     try:
         r.expect(b"READY=1")
         r.p.send_signal(signal.SIGTERM)

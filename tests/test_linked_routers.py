@@ -5,17 +5,13 @@ liveliness and status cross back; real router processes and client sessions on l
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
-import sys
 
 import pytest
 import zenoh
 
 from crawld.zsession import free_port, reply_json
 
-from .conftest import ROOT, wait_for
+from .conftest import Router, wait_for
 
 
 def router_config(path, listen: int, connect: int | None = None) -> str:
@@ -35,28 +31,22 @@ def client(port: int) -> zenoh.Session:
 @pytest.fixture
 def routers(tmp_path):
     a, b = free_port(), free_port()
-    procs = [subprocess.Popen([sys.executable, os.path.join(ROOT, "deploy", "crawld-router"),
-                               "--config", router_config(tmp_path / f"{name}.json5", *ports)],
-                              cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                              text=True, start_new_session=True)
-             for name, ports in (("a", (a,)), ("b", (b, a)))]
+    procs = []
     try:
+        for name, ports in (("a", (a,)), ("b", (b, a))):
+            procs.append(Router(router_config(tmp_path / f"{name}.json5", *ports)))
+            procs[-1].expect(b"READY=1")
         yield a, b
     finally:
         for p in procs:
-            p.send_signal(signal.SIGTERM)
-            try:
-                p.wait(10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+            p.stop()
 
 
 def test_an_operator_on_the_lab_router_commands_a_robot_behind_the_robot_hosts_router(routers):
     a, b = routers
     got = []
-    daemon = wait_for(lambda: _open(b), timeout=20, every=0.1, what="daemon on router B")
-    operator = wait_for(lambda: _open(a), timeout=20, every=0.1, what="operator on router A")
+    daemon = client(b)  # both routers are listening (READY)
+    operator = client(a)
     try:
         ents = [daemon.declare_queryable("crawl/nao3/cmd/speed",
                                          lambda q: (got.append(q.payload.to_string()),
@@ -82,10 +72,3 @@ def test_an_operator_on_the_lab_router_commands_a_robot_behind_the_robot_hosts_r
     finally:
         daemon.close()
         operator.close()
-
-
-def _open(port: int):
-    try:
-        return client(port)
-    except zenoh.ZError:
-        return None  # the router is not listening yet

@@ -6,15 +6,12 @@ from __future__ import annotations
 
 import json
 import os
-import signal
-import subprocess
-import sys
 
 import pytest
 
 from crawld.zsession import free_port
 
-from ..conftest import ROOT, run_cli, wait_for
+from ..conftest import ROOT, Router, point_at, run_cli, wait_for
 
 ROBOTS = ("nao1", "nao2", "nao3", "nao4")
 TOML = os.path.join(ROOT, "deploy", "crawld.toml")  # as the units run: clients of the router
@@ -27,18 +24,11 @@ def lab(tmp_path, procs):
     r = run_cli("acl", "--robots", ",".join(ROBOTS), "--operator", "bob=*", "--out",
                 str(tmp_path))
     assert r.returncode == 0, r.stderr
-    port = free_port()
-    for f in tmp_path.glob("*.json5"):
-        text = f.read_text()
-        for ep in ("tcp/0.0.0.0:7447", "tcp/127.0.0.1:7447", "tcp/robot-host:7447"):
-            text = text.replace(ep, f"tcp/127.0.0.1:{port}")
-        f.write_text(text)
-    router = subprocess.Popen([sys.executable, os.path.join(ROOT, "deploy", "crawld-router"),
-                               "--config", str(tmp_path / "router.json5")], cwd=ROOT,
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                              start_new_session=True)
+    point_at(tmp_path, free_port())
+    router = Router(tmp_path / "router.json5")
     bridges = {}
     try:
+        router.expect(b"READY=1")
         for robot in ROBOTS:
             bridges[robot] = procs("bridge", "mujoco", "--realtime", "--robot", robot, *COMMON,
                                    "--set", f"zenoh.config_file={tmp_path}/bridge-{robot}.json5")
@@ -47,12 +37,7 @@ def lab(tmp_path, procs):
         yield {"bob": ("--config", TOML, "--set", f"zenoh.config_file={tmp_path}/bob.json5"),
                "bridges": bridges}
     finally:
-        router.send_signal(signal.SIGTERM)
-        try:
-            router.wait(10)
-        except subprocess.TimeoutExpired:
-            router.kill()
-            router.wait()
+        router.stop()
 
 
 def fleet(lab) -> dict:
