@@ -31,19 +31,36 @@ VIEWER_REPLIES = {"id": "viewer-replies", "permission": "allow", "flows": ["egre
                   "messages": ["reply"], "key_exprs": ["crawl/*/status", "crawl/*/bridge/status"]}
 
 
-def _set(v):
-    """Only what is set: zenoh's reader fills every unset field of a section with null."""
-    if isinstance(v, dict):
-        return {k: _set(x) for k, x in v.items() if x is not None and _set(x) != {}}
-    return v
+_JSON5 = re.compile(r"""
+    (?P<skip>\s+|//[^\n]*|/\*.*?\*/)                   # blanks and comments
+  | (?P<string>"(?:[^"\\\n]|\\.)*")                     # double-quoted, as in JSON
+  | (?P<key>[A-Za-z_$][A-Za-z0-9_$]*)(?=\s*:)            # an unquoted key
+  | (?P<comma>,)(?=(?:\s|//[^\n]*|/\*.*?\*/)*[]}])      # a trailing comma
+  | (?P<literal>[-+.0-9A-Za-z_]+|[][{}:,])               # numbers, true/false/null, punctuation
+""", re.S | re.X)
 
 
 def _json5(path: Path) -> dict:
-    """A json5 file as a dict, parsed by zenoh's own config reader (the format it reads)."""
-    conf = zenoh.Config.from_json5(path.read_text())
-    return _set({k: json.loads(conf.get_json(k)) for k in ("mode", "listen", "connect",
-                                                             "scouting", "transport",
-                                                             "access_control")})
+    """A json5 file as a dict of what it sets, nothing else. The file is first read by zenoh's
+    own config reader (the format it reads: a bad template fails here, with zenoh's reason),
+    but its tree is not what is kept: zenoh fills in every default (the whole transport
+    section: unicast, multicast, link, shared memory), and the lab's router.json5 says only what
+    the template says. The subset of json5 our templates use is turned into JSON here:
+    comments, unquoted keys, trailing commas."""
+    text = path.read_text()
+    zenoh.Config.from_json5(text)
+    out, pos = [], 0
+    while pos < len(text):
+        m = _JSON5.match(text, pos)
+        if m is None:
+            raise ValueError(f"{path}: json5 beyond what crawld acl reads at offset {pos}: "
+                             f"{text[pos:pos + 20]!r}")
+        pos = m.end()
+        if m.lastgroup == "key":
+            out.append(json.dumps(m.group()))
+        elif m.lastgroup in ("string", "literal"):
+            out.append(m.group())
+    return json.loads("".join(out))
 
 
 def _scoped(rule: dict, scope: str) -> dict:

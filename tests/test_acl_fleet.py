@@ -129,3 +129,15 @@ def test_acl_refuses_an_operator_granted_an_unknown_robot(tmp_path):
     assert r.returncode == 1 and "nao9" in r.stderr and "allowed" in r.stderr, r.stderr
     r = run_cli("acl", "--robots", "nao/1", "--out", str(tmp_path))
     assert r.returncode == 1 and "allowed" in r.stderr, r.stderr
+
+
+def test_the_generated_router_config_holds_only_what_the_template_sets(lab):
+    router = json.loads((lab["out"] / "router.json5").read_text())
+    assert sorted(router) == ["access_control", "listen", "mode", "scouting", "transport"]
+    # zenoh's defaults (unicast, link, shared_memory, ...) are not copied in; zenoh fills them
+    assert router["transport"] == {
+        "auth": {"usrpwd": {"dictionary_file": str(lab["out"] / "users.txt")}}}
+    assert router["scouting"] == {"multicast": {"enabled": False}, "gossip": {"enabled": False}}
+    client = json.loads((lab["out"] / "daemon-nao1.json5").read_text())
+    assert sorted(client) == ["connect", "mode", "scouting", "transport"]
+    assert sorted(client["transport"]["auth"]["usrpwd"]) == ["password", "user"]
