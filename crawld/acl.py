@@ -106,6 +106,7 @@ def generate(robots: list[str], operators: dict[str, list[str]], viewers: list[s
     for name in [*robots, *operators, *viewers]:
         if not NAME.match(name):
             raise ValueError(f"name {name!r}: allowed: 1-32 of A-Z a-z 0-9 _ -")
+    _unique(robots, operators, viewers)
     for user, granted in operators.items():
         unknown = [g for g in granted if g != "*" and g not in robots]
         if unknown or not granted:
@@ -128,12 +129,38 @@ def generate(robots: list[str], operators: dict[str, list[str]], viewers: list[s
     return files
 
 
+def _unique(robots: list[str], operators, viewers: list[str]) -> None:
+    """Every user once. An operator or viewer named like a robot's generated user (daemon-R,
+    bridge-R), or like another operator or viewer, would be two roles with one password and
+    one client file (the second overwriting the first), and two subjects of one id in the
+    router.json5, which zenoh 1.10 refuses when the router starts ("Subject id must be
+    unique"): said here, before anything is written, instead."""
+    taken = {}
+    for robot in robots:
+        if f"daemon-{robot}" in taken:
+            raise ValueError(f"--robots: {robot} given twice")
+        taken.update({f"{role}-{robot}": f"robot {robot}'s {role} user"
+                      for role in ("daemon", "bridge")})
+    for flag, what, names in (("--operator", "an operator", operators),
+                              ("--viewer", "a viewer", viewers)):
+        for name in names:
+            if taken.get(name) == what:
+                raise ValueError(f"{flag} {name}: the name is given twice")
+            if name in taken:
+                raise ValueError(f"{flag} {name}: the name is already {taken[name]}; "
+                                 "every user needs a name of its own")
+            taken[name] = what
+
+
 def _grants(items: list[str]) -> dict[str, list[str]]:
     out = {}
     for item in items:
         user, sep, robots = item.partition("=")
         if not sep:
             raise ValueError(f"--operator {item!r}: expected NAME=ROBOT[,ROBOT...] or NAME=*")
+        if user in out:
+            raise ValueError(f"--operator {user}: the name is given twice; grant its robots "
+                             f"in one flag ({user}=R,R or {user}=*)")
         out[user] = [r for r in robots.split(",") if r]
     return out
 

@@ -141,3 +141,27 @@ def test_the_generated_router_config_holds_only_what_the_template_sets(lab):
     client = json.loads((lab["out"] / "daemon-nao1.json5").read_text())
     assert sorted(client) == ["connect", "mode", "scouting", "transport"]
     assert sorted(client["transport"]["auth"]["usrpwd"]) == ["password", "user"]
+
+
+@pytest.mark.parametrize("args, flag, name", [
+    (("--operator", "daemon-nao2=nao1"), "--operator", "daemon-nao2"),
+    (("--operator", "bridge-nao1=*"), "--operator", "bridge-nao1"),
+    (("--viewer", "daemon-nao1"), "--viewer", "daemon-nao1"),
+    (("--viewer", "bridge-nao2"), "--viewer", "bridge-nao2"),
+    (("--operator", "alice=nao1", "--viewer", "alice"), "--viewer", "alice"),
+    (("--operator", "alice=nao1", "--operator", "alice=nao2"), "--operator", "alice"),
+    (("--viewer", "carol", "--viewer", "carol"), "--viewer", "carol"),
+])
+def test_acl_refuses_users_whose_names_collide_and_writes_nothing(tmp_path, args, flag, name):
+    out, keep = tmp_path / "out", tmp_path / "lab-secrets.env"
+    r = run_cli("acl", "--robots", "nao1,nao2", *args, "--out", str(out),
+                "--passwords", str(keep))
+    assert r.returncode == 1, (r.stdout, r.stderr)
+    assert f"{flag} {name}:" in r.stderr, r.stderr
+    assert not out.exists() and not keep.exists()
+
+
+def test_acl_refuses_a_robot_named_twice(tmp_path):
+    r = run_cli("acl", "--robots", "nao1,nao2,nao1", "--out", str(tmp_path / "out"))
+    assert r.returncode == 1 and "--robots" in r.stderr and "nao1" in r.stderr, r.stderr
+    assert not (tmp_path / "out").exists()
