@@ -5,17 +5,13 @@ configs; negative checks use an ordering barrier (tests/test_acl_zenoh.py explai
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
-import sys
 
 import pytest
 import zenoh
 
 from crawld.zsession import free_port, reply_json
 
-from .conftest import ROOT, run_cli, wait_for
+from .conftest import Router, point_at, run_cli, wait_for
 
 ROBOTS = ("nao1", "nao2")
 
@@ -27,45 +23,24 @@ def lab(tmp_path_factory):
                 "--operator", "bob=*", "--viewer", "carol", "--out", str(out))
     assert r.returncode == 0, r.stderr
     port = free_port()
-    for f in out.glob("*.json5"):
-        text = f.read_text()
-        for ep in ("tcp/0.0.0.0:7447", "tcp/127.0.0.1:7447", "tcp/robot-host:7447"):
-            text = text.replace(ep, f"tcp/127.0.0.1:{port}")
-        f.write_text(text)
-    router = subprocess.Popen([sys.executable, os.path.join(ROOT, "deploy", "crawld-router"),
-                               "--config", str(out / "router.json5")], cwd=ROOT,
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                              start_new_session=True)
+    point_at(out, port)
+    router = Router(out / "router.json5")
     sessions = {}
 
     def session(user: str) -> zenoh.Session:
         if user not in sessions:
             conf = zenoh.Config.from_json5((out / f"{user}.json5").read_text())
-            sessions[user] = wait_for(lambda: _try_open(conf, router), timeout=20, every=0.1,
-                                      what=f"{user}'s session")
+            sessions[user] = zenoh.open(conf)
         return sessions[user]
 
-    daemons = {r: Daemon(session(f"daemon-{r}"), r) for r in ROBOTS}
     try:
+        router.expect(b"READY=1")  # listening: a client session opens at once
+        daemons = {r: Daemon(session(f"daemon-{r}"), r) for r in ROBOTS}
         yield {"out": out, "port": port, "session": session, "daemons": daemons}
     finally:
         for s in sessions.values():
             s.close()
-        router.send_signal(signal.SIGTERM)
-        try:
-            router.wait(10)
-        except subprocess.TimeoutExpired:
-            router.kill()
-            router.wait()
-
-
-def _try_open(conf, router):
-    if router.poll() is not None:
-        raise AssertionError(f"router exited {router.returncode}: {router.stdout.read()}")
-    try:
-        return zenoh.open(conf)
-    except zenoh.ZError:
-        return None  # the router is not listening yet
+        router.stop()
 
 
 class Daemon:
@@ -154,3 +129,39 @@ def test_acl_refuses_an_operator_granted_an_unknown_robot(tmp_path):
     assert r.returncode == 1 and "nao9" in r.stderr and "allowed" in r.stderr, r.stderr
     r = run_cli("acl", "--robots", "nao/1", "--out", str(tmp_path))
     assert r.returncode == 1 and "allowed" in r.stderr, r.stderr
+
+
+def test_the_generated_router_config_holds_only_what_the_template_sets(lab):
+    router = json.loads((lab["out"] / "router.json5").read_text())
+    assert sorted(router) == ["access_control", "listen", "mode", "scouting", "transport"]
+    # zenoh's defaults (unicast, link, shared_memory, ...) are not copied in; zenoh fills them
+    assert router["transport"] == {
+        "auth": {"usrpwd": {"dictionary_file": str(lab["out"] / "users.txt")}}}
+    assert router["scouting"] == {"multicast": {"enabled": False}, "gossip": {"enabled": False}}
+    client = json.loads((lab["out"] / "daemon-nao1.json5").read_text())
+    assert sorted(client) == ["connect", "mode", "scouting", "transport"]
+    assert sorted(client["transport"]["auth"]["usrpwd"]) == ["password", "user"]
+
+
+@pytest.mark.parametrize("args, flag, name", [
+    (("--operator", "daemon-nao2=nao1"), "--operator", "daemon-nao2"),
+    (("--operator", "bridge-nao1=*"), "--operator", "bridge-nao1"),
+    (("--viewer", "daemon-nao1"), "--viewer", "daemon-nao1"),
+    (("--viewer", "bridge-nao2"), "--viewer", "bridge-nao2"),
+    (("--operator", "alice=nao1", "--viewer", "alice"), "--viewer", "alice"),
+    (("--operator", "alice=nao1", "--operator", "alice=nao2"), "--operator", "alice"),
+    (("--viewer", "carol", "--viewer", "carol"), "--viewer", "carol"),
+])
+def test_acl_refuses_users_whose_names_collide_and_writes_nothing(tmp_path, args, flag, name):
+    out, keep = tmp_path / "out", tmp_path / "lab-secrets.env"
+    r = run_cli("acl", "--robots", "nao1,nao2", *args, "--out", str(out),
+                "--passwords", str(keep))
+    assert r.returncode == 1, (r.stdout, r.stderr)
+    assert f"{flag} {name}:" in r.stderr, r.stderr
+    assert not out.exists() and not keep.exists()
+
+
+def test_acl_refuses_a_robot_named_twice(tmp_path):
+    r = run_cli("acl", "--robots", "nao1,nao2,nao1", "--out", str(tmp_path / "out"))
+    assert r.returncode == 1 and "--robots" in r.stderr and "nao1" in r.stderr, r.stderr
+    assert not (tmp_path / "out").exists()
