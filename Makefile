@@ -18,8 +18,11 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/crawld sim --seconds 30 --rerun save=crawl.rrd
 
+# The physics and the rest two at a time (a test file stays on one worker: its module fixtures
+# run once), then the tests that bound real time on their own (tests/conftest.py: REALTIME).
 test: $(STAMP)
-	$(BIN)/python -m pytest -q --durations=25
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not realtime" --durations=15
+	$(BIN)/python -m pytest -q -m realtime --durations=10
 
 bench: $(STAMP)
 	$(BIN)/crawld bench cpg

@@ -21,6 +21,22 @@ from crawld.zsession import free_port, open_session
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
+# Modules whose assertions bound real time (hold and fault latencies, stream rates, frames
+# answered within 12 ms, ticker overruns, systemd watchdog pings): `make test` runs them on
+# their own after the rest, which it runs two at a time (pytest-xdist), so that a neighbour's
+# physics never eats the margin they measure.
+REALTIME = {"test_daemon_e2e", "test_daemon_notify", "test_latency_bench", "test_lola_bridge",
+            "test_lola_fuzz", "test_loop_bench", "test_loop_rt", "test_loop_ticker",
+            "test_naoqi_bridge", "test_naoqi_e2e", "test_naoqi_virtual", "test_notify_sdnotify"}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        path = item.path
+        if path.parent.name == "reliability" or path.stem in REALTIME:
+            item.add_marker(pytest.mark.realtime)
+
+
 def wait_for(cond, timeout: float = 10.0, every: float = 0.01, what: str = "condition"):
     """Poll cond() until truthy; return its value or fail after timeout seconds."""
     deadline = time.monotonic() + timeout
