@@ -87,6 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--realtime", action="store_true", help="wall-clock paced (default lockstep)")
     p.add_argument("--rerun", metavar="SPEC", help="off|spawn|serve|connect=URL|save=FILE.rrd")
     p.add_argument("--json", action="store_true", help="last stdout line is the JSON summary")
+    p.add_argument("--checkpoints", type=float, metavar="S",
+                   help="also summarize the first S, 2S, ... s (the summary's checkpoints)")
 
     p = sub.add_parser("run", help="the control daemon")
     _common(p)

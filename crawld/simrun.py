@@ -32,14 +32,22 @@ class Recorder:
         self.pose = np.zeros((n, 7))
         self.roll = np.zeros(n)
         self.y = np.zeros((n, 4))
-        self.fell = False
+        self.fell_at: int | None = None  # the tick the fall fault was first seen on
 
     def __call__(self, d: Daemon, s, q, stiffness) -> None:
         if self.i < self.n:
             self.t[self.i], self.pose[self.i], self.roll[self.i] = s.sim_time, s.pose, s.imu_angle[0]
             self.y[self.i] = d.ctl.cpg.y
             self.i += 1
-        self.fell |= d.ctl.fault == "fallen"
+        if self.fell_at is None and d.ctl.fault == "fallen":
+            self.fell_at = self.i
+
+    def summary(self, i: int, period: float) -> dict:
+        """What the first i ticks show (pure: a run cut at tick i would say the same)."""
+        out = {"sim_seconds": round(float(self.t[i - 1] - self.t[0]) + period, 4)}
+        out.update(summary.summarize(self.t[:i], self.pose[:i], self.roll[:i], self.y[:i]))
+        out["fell"] = self.fell_at is not None and self.fell_at <= i
+        return out
 
 
 def spawn_bridge(args, robot: str, listen: str, connect: str, lockstep: bool,
@@ -70,6 +78,11 @@ def run_sim(args, cfg: Config, interrupted: threading.Event | None = None) -> di
     """The run, stopped early (the summary then covers the time simulated) once `interrupted`
     is set."""
     interrupted = interrupted or threading.Event()
+    if not 0 < args.seconds <= 86400:  # NaN fails too
+        raise ValueError(f"--seconds {args.seconds}: allowed: more than 0, at most 86400")
+    every = getattr(args, "checkpoints", None)
+    if every is not None and not 0 < every <= args.seconds:
+        raise ValueError(f"--checkpoints {every}: allowed: more than 0, at most --seconds")
     robot = cfg.robot.name
     p_daemon, p_bridge = free_port(), free_port()
     d_ep, b_ep = f"tcp/127.0.0.1:{p_daemon}", f"tcp/127.0.0.1:{p_bridge}"
@@ -129,10 +142,10 @@ def run_sim(args, cfg: Config, interrupted: threading.Event | None = None) -> di
     if rec.i < 2:
         raise RuntimeError("interrupted before the first control period" if interrupted.is_set()
                            else "sim bridge stopped before the run finished")
-    i = rec.i
-    out = {"sim_seconds": round(float(rec.t[i - 1] - rec.t[0]) + d.period, 4)}
-    out.update(summary.summarize(rec.t[:i], rec.pose[:i], rec.roll[:i], rec.y[:i]))
-    out["fell"] = bool(rec.fell)
+    out = rec.summary(rec.i, d.period)
+    if every is not None:  # whole multiples of S within the time simulated, before the last
+        ticks = [round(k * every * cfg.loop.rate_hz) for k in range(1, int(args.seconds / every) + 1)]
+        out["checkpoints"] = [rec.summary(i, d.period) for i in ticks if 2 <= i < rec.i]
     st = d.ctl.snapshot()
     out["yaw_rate_cmd_dps"] = st["yaw_rate_cmd_dps"]
     out["heading_estimate_deg"] = st["heading_deg"]
@@ -181,6 +194,9 @@ def main(args, cfg: Config) -> int:
     lp = res["loop"]
     print(f"loop: {lp['ticks']} ticks at {lp['rate_hz']:g} Hz, compute p50 "
           f"{lp['compute_us']['p50']} µs p99 {lp['compute_us']['p99']} µs")
+    for cp in res.get("checkpoints", []):
+        print(f"first {cp['sim_seconds']:.1f} s: distance {cp['distance_m']:+.3f} m, heading "
+              f"{cp['heading_change_deg']:+.1f}°, fell {cp['fell']}")
     if args.json:
         print(json.dumps(res))
     return 128 + caught[0] if caught else 0

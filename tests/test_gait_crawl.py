@@ -35,8 +35,10 @@ def sims(runs: dict, jobs: int = 2) -> dict:
 
 
 @pytest.fixture(scope="module")
-def crawled():
-    return sims({s: ("--seconds", "60", "--seed", str(s)) for s in SEEDS})
+def crawled(recorded):
+    """The first 60 s of the 120 s runs: a checkpoint says what a 60 s run would
+    (tests/test_gait_tools.py), and the lockstep runs are deterministic."""
+    return {s: recorded[s][0]["checkpoints"][0] for s in SEEDS}
 
 
 @pytest.mark.slow
@@ -55,8 +57,8 @@ def test_crawls_at_least_3_m_forward_and_straight_in_60_s(seed, crawled):
 def recorded(tmp_path_factory):
     """120 s per seed, recorded: {seed: (summary, .rrd path)}."""
     d = tmp_path_factory.mktemp("lc")
-    res = sims({s: ("--seconds", "120", "--seed", str(s), "--rerun", f"save={d / f'{s}.rrd'}")
-                for s in SEEDS})
+    res = sims({s: ("--seconds", "120", "--seed", str(s), "--checkpoints", "60",
+                    "--rerun", f"save={d / f'{s}.rrd'}") for s in SEEDS})
     return {s: (res[s], d / f"{s}.rrd") for s in SEEDS}
 
 

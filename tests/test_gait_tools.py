@@ -15,14 +15,29 @@ from tests.conftest import run_cli
 
 @pytest.mark.slow
 def test_evaluate_gives_the_same_summary_as_crawld_sim_for_the_same_seed():
-    r = run_cli("sim", "--seconds", "6", "--seed", "4", "--turn", "0.5", "--json", timeout=300)
+    r = run_cli("sim", "--seconds", "6", "--seed", "4", "--turn", "0.5", "--checkpoints", "3",
+                "--json", timeout=300)
     assert r.returncode == 0, r.stderr
     over_zenoh = json.loads(r.stdout.strip().splitlines()[-1])
     run = evaluate.run(config.load(), 6.0, seed=4, turn=0.5)
-    for key in ("distance_m", "lateral_m", "heading_change_deg", "steady_speed_mps",
-                "max_roll_deg", "phase_lags_deg", "fell", "sim_seconds"):
+    keys = ("distance_m", "lateral_m", "heading_change_deg", "steady_speed_mps", "max_roll_deg",
+            "phase_lags_deg", "fell", "sim_seconds")
+    for key in keys:
         assert run.summary[key] == over_zenoh[key], key
     assert run.t.shape == (600,) and run.q.shape == (600, 26)
+    # a checkpoint says what a run cut there would say (the gait tests read 60 s off 120 s)
+    (first,) = over_zenoh["checkpoints"]
+    cut = evaluate.run(config.load(), 3.0, seed=4, turn=0.5).summary
+    same = lambda d: json.dumps({k: d[k] for k in keys}, sort_keys=True)  # noqa: E731 (NaN lags)
+    assert same(first) == same(cut)
+
+
+def test_sim_refuses_a_bad_duration_or_checkpoint_naming_the_flag_and_range():
+    for args, flag in ((("--seconds", "-1"), "--seconds"), (("--seconds", "nan"), "--seconds"),
+                       (("--seconds", "2", "--checkpoints", "3"), "--checkpoints"),
+                       (("--seconds", "2", "--checkpoints", "0"), "--checkpoints")):
+        r = run_cli("sim", *args)
+        assert r.returncode == 1 and flag in r.stderr and "allowed" in r.stderr, r.stderr
 
 
 @pytest.mark.slow
