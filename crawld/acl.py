@@ -29,6 +29,10 @@ NAME = re.compile(r"^[A-Za-z0-9_-]{1,32}$")  # a robot or user name: one key chu
 VIEWER_RULES = ("operator-observe", "operator-updates")
 VIEWER_REPLIES = {"id": "viewer-replies", "permission": "allow", "flows": ["egress"],
                   "messages": ["reply"], "key_exprs": ["crawl/*/status", "crawl/*/bridge/status"]}
+# Rules kept for every robot: the router telling daemon-R of a subscription matches the
+# subscriber's key expression (crawl/*/state for a fleet view), which crawl/R/state would
+# not include. It lets daemon-R publish nothing more (its puts stay under crawl/R/).
+WIDE_RULES = ("daemon-state-subscribers",)
 
 
 _JSON5 = re.compile(r"""
@@ -82,7 +86,8 @@ def router_acl(template: dict, robots: list[str], operators: dict[str, list[str]
         ids = []
         for scope in scopes:
             for rid in role_rules:
-                rule = _scoped(rules[rid] if rid in rules else VIEWER_REPLIES, scope)
+                rule = _scoped(rules[rid] if rid in rules else VIEWER_REPLIES,
+                               "*" if rid in WIDE_RULES else scope)
                 out_rules[rule["id"]] = rule
                 ids.append(rule["id"])
         subjects.append({"id": user, "usernames": [user]})

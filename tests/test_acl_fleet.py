@@ -112,6 +112,26 @@ def test_the_viewer_reads_every_robot_and_commands_none(lab):
     assert "carol-put" not in lab["daemons"]["nao1"].got
 
 
+def test_state_from_declared_publishers_reaches_wildcard_and_exact_subscribers(lab):
+    """As the real daemons publish: a publisher declared at start-up (a zenoh 1.x client's
+    declared publisher writes only once the router has told it of a subscriber), operators
+    and viewers subscribing later; carol and bob on crawl/*/state, alice on her robot's key."""
+    pubs = {r: lab["daemons"][r].s.declare_publisher(f"crawl/{r}/state") for r in ROBOTS}
+    got = {u: set() for u in ("carol", "bob", "alice")}
+    subs = [lab["session"](u).declare_subscriber(
+        key, lambda x, u=u: got[u].add(str(x.key_expr)))
+        for u, key in (("carol", "crawl/*/state"), ("bob", "crawl/*/state"),
+                       ("alice", "crawl/nao1/state"))]
+    want = {"carol": {"crawl/nao1/state", "crawl/nao2/state"},
+            "bob": {"crawl/nao1/state", "crawl/nao2/state"}, "alice": {"crawl/nao1/state"}}
+    try:
+        wait_for(lambda: ([p.put('{"mode": "idle"}') for p in pubs.values()], got == want)[1],
+                 timeout=10, every=0.05, what=f"every robot's state at each user (got {got})")
+    finally:
+        for e in [*subs, *pubs.values()]:
+            e.undeclare()
+
+
 def test_unknown_users_and_wrong_passwords_are_refused(lab):
     port = lab["port"]
     plain = {"mode": "client", "connect": {"endpoints": [f"tcp/127.0.0.1:{port}"]},

@@ -177,6 +177,21 @@ def test_operator_reads_status_state_bridge_status_and_liveliness(operator, daem
     assert alive(daemon.s) == both
 
 
+def test_state_from_a_declared_publisher_reaches_the_operator(operator, daemon):
+    """The real daemon declares a publisher for its state when it starts; a zenoh 1.x client's
+    declared publisher writes only once the router has told it of a subscriber, so the router
+    must be allowed to tell it of one declared later."""
+    pub = daemon.s.declare_publisher(f"crawl/{ROBOT}/state")
+    got = []
+    sub = operator.declare_subscriber("crawl/*/state", lambda s: got.append(s.payload.to_string()))
+    try:
+        wait_for(lambda: (pub.put('{"mode": "crawling"}'), got)[1], timeout=10, every=0.05,
+                 what="the declared publisher's state at the operator")
+    finally:
+        sub.undeclare()
+        pub.undeclare()
+
+
 def test_operator_cannot_push_the_sim_or_query_unlisted_keys(operator, bridge):
     assert _replies(operator, f"crawl/{ROBOT}/bridge/sim/push", '{"force": [9, 0, 0]}', timeout=1.0) == []
     assert bridge.pushes == []
