@@ -26,6 +26,7 @@ TARGETS = {
     "report": "crawld.report:main",
     "sweep": "crawld.sweep:main",
     "bench.cpg": "crawld.benches.cpg:main",
+    "bench.fleet": "crawld.benches.fleet:main",
     "bench.loop": "crawld.benches.loop:main",
     "bench.latency": "crawld.benches.latency:main",
     "bench.lola": "crawld.benches.lola:main",
@@ -184,7 +185,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="benchmarks (figures for docs/benchmarks.md)")
     bsub = p.add_subparsers(dest="bench_kind", required=True)
-    for kind in ("cpg", "loop", "latency", "lola", "sim", "soak", "tick"):
+    for kind in ("cpg", "fleet", "loop", "latency", "lola", "sim", "soak", "tick"):
         b = bsub.add_parser(kind)
         _common(b)
         b.add_argument("--seconds", type=float)
@@ -196,6 +197,12 @@ def build_parser() -> argparse.ArgumentParser:
         if kind == "loop":
             b.add_argument("--rerun", metavar="SPEC",
                            help="also measure the loop with this telemetry against off")
+        if kind == "fleet":
+            b.add_argument("--robots", type=int, default=8, metavar="N",
+                           help="robots crawling through one router (default 8)")
+            b.add_argument("--rate", type=float, default=25.0, metavar="HZ",
+                           help="the fleet robots' control rate (default 25: 8 pairs at "
+                                "100 Hz need ~3 cores)")
         if kind == "latency":
             b.add_argument("--transport", choices=("tcp", "unixsock"), default="tcp",
                            help="tcp/127.0.0.1 or a unixsock-stream/ socket (on-host only)")
