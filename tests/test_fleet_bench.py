@@ -70,7 +70,7 @@ def test_bench_fleet_reports_every_figure_and_leaves_no_process():
     assert all(hz > 0 for hz in f["state_hz"].values()), f["state_hz"]
     assert f["state_hz_min"] == min(f["state_hz"].values())
     assert all(mode is not None for mode in f["modes"].values()), f["modes"]
-    assert f["router_cpu_pct"] > 0 and f["robots_cpu_pct"] > 0
+    assert f["router_cpu_pct"] > 0 and f["robots_cpu_pct"] > 0 and f["router_idle_cpu_pct"] >= 0
     _pair(f["command"])
 
 

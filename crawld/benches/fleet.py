@@ -16,8 +16,9 @@ alongside it, under the same load.
 2. N robots (default 8) at --rate Hz (default 25, see FLEET_RATE_HZ), every daemon and
    bridge a client of one crawld-router configured by `crawld acl` (usrpwd, per-robot access
    control; the echo is one more robot there), as a lab runs them: the rate of crawl/R/state
-   received per robot, the router's CPU (/proc utime+stime over the window), the robots'
-   processes' CPU, and the command latency to the first robot with all N crawling.
+   received per robot, the router's CPU (/proc utime+stime over the window; baseline: the
+   same router idle for 2 s before any robot connects), the robots' processes' CPU, and the
+   command latency to the first robot with all N crawling.
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ OPERATOR = "bench"  # the lab's operator user (granted *)
 # ~36 % of one core here, so 8 of them need ~3 of the 2 cores (docs/benchmarks.md); at 25 Hz
 # a pair takes ~15 %. The state stays at daemon.state_hz (20 Hz) whatever the rate.
 FLEET_RATE_HZ = 25.0
+IDLE_S = 2.0  # the router's own CPU, before any robot connects
 
 
 def commands(session, robots: list[str], seconds: float, period: float = 0.01) -> dict:
@@ -128,6 +130,9 @@ def fleet(tmp: Path, n: int, seconds: float, rate_hz: float) -> dict:
     counts, last = {r: 0 for r in robots}, {}
     try:
         router = net.router(procs, "router", labdir / "router.json5")
+        i0, it0 = net.cpu_s(router.pid), time.monotonic()  # baseline: the router idle
+        time.sleep(IDLE_S)
+        idle = 100 * (net.cpu_s(router.pid) - i0) / (time.monotonic() - it0)
         for r in robots:
             net.robot(procs, r, labdir / f"daemon-{r}.json5", labdir / f"bridge-{r}.json5",
                       rate_hz)
@@ -162,6 +167,7 @@ def fleet(tmp: Path, n: int, seconds: float, rate_hz: float) -> dict:
     return {"robots": n, "rate_hz": rate_hz, "window_s": round(window, 2), "state_hz": rates,
             "state_hz_min": min(rates.values()), "modes": modes,
             "router_cpu_pct": round(100 * (c1 - c0) / window, 1),
+            "router_idle_cpu_pct": round(idle, 1),
             "robots_cpu_pct": round(100 * (o1 - o0) / window, 1),
             "command": _pair(lat, robots[0])}
 
@@ -198,7 +204,8 @@ def main(args, cfg) -> int:
     f = out["fleet"]
     print(f"{n} robots at {rate:g} Hz through one crawld-router (crawld acl): state received "
           f"{min(f['state_hz'].values())}-{max(f['state_hz'].values())} Hz per robot, "
-          f"router CPU {f['router_cpu_pct']} %, robots' processes {f['robots_cpu_pct']} %")
+          f"router CPU {f['router_cpu_pct']} % (idle {f['router_idle_cpu_pct']} %), "
+          f"robots' processes {f['robots_cpu_pct']} %")
     print(_line("fleet cmd", f["command"]))
     if args.json:
         print(json.dumps(out))
