@@ -12,10 +12,10 @@ import subprocess
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 import pytest
 
+from crawld.benches import fleetnet
 from crawld.zsession import free_port, open_session
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -122,19 +122,11 @@ def bench_json(*args: str, timeout: float = 120) -> tuple[list[str], dict]:
 
 
 ROUTER = os.path.join(ROOT, "deploy", "crawld-router")
-SHIPPED_ENDPOINTS = ("tcp/0.0.0.0:7447", "tcp/127.0.0.1:7447", "tcp/robot-host:7447")
 
 
 def point_at(zdir, port: int) -> str:
-    """Every json5 file in zdir with the shipped endpoints (router listener, clients' connect)
-    rewritten to tcp/127.0.0.1:port; returns that endpoint."""
-    ep = f"tcp/127.0.0.1:{port}"
-    for f in Path(zdir).glob("*.json5"):
-        text = f.read_text()
-        for shipped in SHIPPED_ENDPOINTS:
-            text = text.replace(shipped, ep)
-        f.write_text(text)
-    return ep
+    """crawld.benches.fleetnet.point_at on tcp/127.0.0.1:port."""
+    return fleetnet.point_at(zdir, f"tcp/127.0.0.1:{port}")
 
 
 class Router:

@@ -9,17 +9,15 @@ import json
 import pytest
 import zenoh
 
+from crawld.benches import fleetnet
 from crawld.zsession import free_port, reply_json
 
 from .conftest import Router, wait_for
 
 
 def router_config(path, listen: int, connect: int | None = None) -> str:
-    conf = {"mode": "router", "listen": {"endpoints": [f"tcp/127.0.0.1:{listen}"]},
-            "connect": {"endpoints": [f"tcp/127.0.0.1:{connect}"] if connect else []},
-            "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}}}
-    path.write_text(json.dumps(conf))
-    return str(path)
+    ep = "tcp/127.0.0.1:{}".format
+    return str(fleetnet.router_config(path, ep(listen), ep(connect) if connect else None))
 
 
 def client(port: int) -> zenoh.Session:

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from crawld.benches import fleetnet as net
-from crawld.benches.latency import _stats
+from crawld.benches.latency import stats
 from crawld.zsession import open_session, query_json
 
 TOPOLOGIES = ("direct", "one_router", "two_routers")
@@ -83,7 +83,7 @@ def _answering(session, robots: list[str], procs, timeout: float = 60.0) -> None
 
 
 def _pair(lat: dict, robot: str) -> dict:
-    out = {"crawld": _stats(lat[robot]), "echo": _stats(lat[net.ECHO_ROBOT]),
+    out = {"crawld": stats(lat[robot]), "echo": stats(lat[net.ECHO_ROBOT]),
            "failed": lat["failed"]}
     if out["crawld"]["p99_us"] and out["echo"]["p99_us"]:
         out["ratio_p99"] = round(out["crawld"]["p99_us"] / out["echo"]["p99_us"], 2)

@@ -121,13 +121,19 @@ def lab(tmp: Path, robots: list[str], operator: str) -> Path:
                         "--out", str(out)], cwd=ROOT, capture_output=True, text=True)
     if r.returncode != 0:
         raise RuntimeError(f"crawld acl: {r.stderr}")
-    port = ep()
-    for f in out.glob("*.json5"):
+    point_at(out, ep())
+    return out
+
+
+def point_at(zdir: Path, endpoint: str) -> str:
+    """Every json5 file in zdir with the shipped endpoints (router listener, clients' connect)
+    rewritten to endpoint (tcp/127.0.0.1:PORT); returns it."""
+    for f in Path(zdir).glob("*.json5"):
         text = f.read_text()
         for shipped in SHIPPED_ENDPOINTS:
-            text = text.replace(shipped, port)
+            text = text.replace(shipped, endpoint)
         f.write_text(text)
-    return out
+    return endpoint
 
 
 def robot(procs: Procs, name: str, daemon_conf: Path | None = None,

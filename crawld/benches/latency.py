@@ -93,7 +93,8 @@ def echo_main(listen: str) -> None:
     threading.Event().wait()
 
 
-def _stats(lat: np.ndarray) -> dict:
+def stats(lat: np.ndarray) -> dict:
+    """p50 / p99 / max in µs and the count of latencies (µs): the latency benches' figures."""
     if not len(lat):
         return {"p50_us": None, "p99_us": None, "max_us": None, "n": 0}
     return {"p50_us": round(float(np.percentile(lat, 50)), 1),
@@ -138,7 +139,7 @@ def _main(args, seconds: float, transport: str, tmp: str) -> int:
     daemon = [sys.executable, "-m", "crawld.cli", "run", "--lockstep", "--robot", ROBOT,
               "--listen", ep2, "--set", "daemon.bridge_timeout_ms=1000"]
     lat = _run_peer(daemon, ep2, seconds)
-    out = {**_stats(lat), "seconds": seconds, "transport": transport, "baseline": _stats(base)}
+    out = {**stats(lat), "seconds": seconds, "transport": transport, "baseline": stats(base)}
     if out["p99_us"] and out["baseline"]["p99_us"]:
         out["ratio_p99"] = round(out["p99_us"] / out["baseline"]["p99_us"], 2)
     print(f"sensor → command over zenoh {transport}: p50 {out['p50_us']} µs, p99 {out['p99_us']} µs,"

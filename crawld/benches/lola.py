@@ -26,6 +26,7 @@ import numpy as np
 
 from bridges.lola_frames import FRAME_S
 from bridges.virtual_lola import VirtualLola, sensor_map
+from crawld.benches.latency import stats
 from crawld.zsession import free_port, open_session, query_json
 
 ROBOT = "benchlola"
@@ -89,12 +90,10 @@ def _one_frame(conn, unpacker, v, deadline: float, timing: bool, lat: list) -> i
 
 
 def _stats(lat: np.ndarray, missed: int) -> dict:
-    if not len(lat):
-        return {"p50_us": None, "p99_us": None, "max_us": None, "n": 0, "missed": missed}
-    return {"p50_us": round(float(np.percentile(lat, 50)), 1),
-            "p99_us": round(float(np.percentile(lat, 99)), 1),
-            "max_us": round(float(lat.max()), 1), "n": int(len(lat)), "missed": missed,
-            "in_frame_pct": round(100.0 * len(lat) / (len(lat) + missed), 2)}
+    out = {**stats(lat), "missed": missed}
+    if len(lat):
+        out["in_frame_pct"] = round(100.0 * len(lat) / (len(lat) + missed), 2)
+    return out
 
 
 def echo_main(path: str) -> None:
