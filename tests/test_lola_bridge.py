@@ -141,7 +141,9 @@ def test_every_83_hz_frame_is_answered_and_start_ramps_stiffness_before_moving(v
 
 def test_daemon_loss_holds_the_joints_then_relaxes_them(v6):
     assert v6.ctl("--wait", "60", "start").returncode == 0
-    wait_for(lambda: len(v6.replies()) and min(v6.replies()[-1]["Stiffness"]) > 0.99,
+    # fully ramped up (the same 0.999 that marks the ramp down below), else a kill mid-ramp-up
+    # reads as a relax starting at once
+    wait_for(lambda: len(v6.replies()) and min(v6.replies()[-1]["Stiffness"]) >= 0.999,
              timeout=30, every=0.2, what="full stiffness")
     t_kill = time.monotonic()  # CLOCK_MONOTONIC: the virtual LoLA's record uses the same clock
     v6.daemon.stop(signal.SIGKILL)
