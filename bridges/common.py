@@ -14,8 +14,8 @@ import time
 
 import zenoh
 
-from crawld import protocol
-from crawld.zsession import control_publisher, reply_json
+from crawld.link import protocol
+from crawld.link.zsession import control_publisher, reply_json
 
 log = logging.getLogger("crawld.bridge")
 

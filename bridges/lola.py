@@ -30,7 +30,8 @@ from bridges.common import BridgeServer, Reconnect
 from bridges.lola_frames import (FRAME_S, JOINTS, R_HYP, FrameError, command_frame,  # noqa: F401
                                  parse_frame)
 from bridges.shaper import Shaper
-from crawld import protocol, robot
+from crawld.link import protocol
+from crawld.robots.nao import joints as robot
 from crawld.config import Config
 
 log = logging.getLogger("crawld.bridge.lola")
@@ -219,7 +220,7 @@ class LolaBridge:
 
 
 def main(args, cfg: Config) -> int:
-    from crawld.zsession import open_session
+    from crawld.link.zsession import open_session
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     if args.socket:
@@ -227,7 +228,7 @@ def main(args, cfg: Config) -> int:
     robot_name = args.robot or cfg.robot.name
     listen = args.listen or cfg.zenoh.bridge_listen
     connect = args.connect or cfg.zenoh.listen
-    from crawld.rt import gc_guard, realtime_setup
+    from crawld.daemon.rt import gc_guard, realtime_setup
 
     # every frame must be answered within its 12 ms: the robot's real-time loop, as the sim
     # bridge's; set before the session opens so zenoh's threads share the policy

@@ -16,7 +16,8 @@ import math
 import msgpack
 import numpy as np
 
-from crawld import protocol, robot
+from crawld.link import protocol
+from crawld.robots.nao import joints as robot
 
 FRAME_S = 0.012
 # LoLA's joint order (LoLA RoboCupper documentation, as nao_lola's lola_enums.hpp lists it): one

@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 
 from bridges.world import CONTACT_DISTANCE, GRAVITY, World, imu_velocity
-from crawld import robot
+from crawld.robots.nao import joints as robot
 from crawld.config import Config
 
 SERVO_ERROR_RAD = 0.02  # full effort at this position error

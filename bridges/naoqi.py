@@ -22,9 +22,10 @@ from pydantic import ValidationError
 from bridges import naoqi_backends as nb
 from bridges.common import BridgeServer, Reconnect
 from bridges.shaper import Shaper
-from crawld import protocol, robot
+from crawld.link import protocol
+from crawld.robots.nao import joints as robot
 from crawld.config import Config, NaoqiConfig
-from crawld.zsession import open_session
+from crawld.link.zsession import open_session
 
 log = logging.getLogger("crawld.bridge.naoqi")
 

@@ -19,7 +19,7 @@ import numpy as np
 import qi
 
 from bridges.common import backoff_s  # noqa: F401  (nb.backoff_s)
-from crawld import robot
+from crawld.robots.nao import joints as robot
 from crawld.config import NaoqiConfig
 
 log = logging.getLogger("crawld.bridge.naoqi")

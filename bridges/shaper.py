@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from bridges.common import Watchdog
-from crawld import protocol
+from crawld.link import protocol
 
 LIMP = 0.01  # below this stiffness everywhere the robot is not held: no position commands
 

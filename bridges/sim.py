@@ -20,7 +20,7 @@ import numpy as np
 
 from bridges.common import BridgeServer, Watchdog, parse_json_object
 from crawld.config import Config
-from crawld.zsession import open_session
+from crawld.link.zsession import open_session
 
 log = logging.getLogger("crawld.bridge.sim")
 
@@ -216,7 +216,7 @@ def main(args, cfg: Config) -> int:
             args.gui = False
     world = make_world(engine, cfg, seed, gui=args.gui)
     if not args.lockstep:
-        from crawld.rt import realtime_setup
+        from crawld.daemon.rt import realtime_setup
 
         # The sim stands in for the robot's own real-time loop. Under load SCHED_OTHER left
         # 100-200 ms gaps in the sensor stream (past daemon.bridge_timeout_ms); set before the

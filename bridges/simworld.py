@@ -12,7 +12,7 @@ import numpy as np
 import pybullet as p
 
 from bridges.world import CONTACT_DISTANCE, GRAVITY, World, crawl_posture_vector, imu_velocity
-from crawld import robot
+from crawld.robots.nao import joints as robot
 from crawld.config import Config
 
 __all__ = ["SimWorld", "crawl_posture_vector"]

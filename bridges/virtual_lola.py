@@ -29,7 +29,7 @@ import numpy as np
 
 from bridges import lola_fuzz
 from bridges.lola_frames import FRAME_S, JOINTS
-from crawld import posture
+from crawld.robots.nao import posture
 
 TAU_S = 0.05  # joint lag at full stiffness
 MOVING = 0.1  # rad/s: a joint faster than this, and the body is crawling (it turns, if asked)
@@ -72,7 +72,7 @@ class VirtualLola:
         self.conn_valid = 0  # good frames sent on this connection
         self.conn_replies = 0
         crawl = posture.crawl()
-        from crawld import robot
+        from crawld.robots.nao import joints as robot
 
         self.q = np.array([crawl[robot.INDEX[n]] for n in JOINTS])
         self.target, self.stiffness = self.q.copy(), np.zeros(len(JOINTS))

@@ -24,7 +24,7 @@ import numpy as np
 import qi
 
 from bridges.naoqi_backends import version_tuple
-from crawld import posture, robot
+from crawld.robots.nao import posture, joints as robot
 
 CYCLE_S = 0.01  # the DCM's 10 ms cycle
 V6_MEMORY_PERIOD_S = 0.5  # NAOqi 2.8: ALMemory Device/ keys refresh at 2 Hz

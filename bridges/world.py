@@ -15,10 +15,10 @@ import math
 
 import numpy as np
 
-from crawld import kinematics as kin
-from crawld import posture, robot
+from crawld.robots.nao import kinematics as kin
+from crawld.robots.nao import posture, joints as robot
 from crawld.config import Config
-from crawld.protocol import CONTACT_BITS, Sensor
+from crawld.link.protocol import CONTACT_BITS, Sensor
 
 GRAVITY = 9.81
 CONTACT_DISTANCE = 0.001  # m: a link this close to the ground counts as touching it

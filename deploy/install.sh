@@ -206,7 +206,7 @@ if [[ -n $ROBOTS ]]; then
     for o in $OPERATORS; do acl_args+=(--operator "$o"); done
     for v in $VIEWERS; do acl_args+=(--viewer "$v"); done
     [[ -f $LAB_SECRETS ]] || CHANGED+=("$(rel "$LAB_SECRETS")")
-    (cd "$SRC" && "$ACL_PY" -m crawld.cli acl "${acl_args[@]}" > /dev/null) \
+    (cd "$SRC" && "$ACL_PY" -m crawld acl "${acl_args[@]}" > /dev/null) \
         || die "crawld acl failed (robots $ROBOTS, operators $OPERATORS, viewers $VIEWERS)"
     echo "$(sha "$LAB_SECRETS") $(rel "$LAB_SECRETS")" >> "$STAGE/MANIFEST"
     for f in router.json5 operator.json5 users.txt; do  # the lab's, in their usual place

@@ -15,8 +15,8 @@ import time
 
 import pytest
 
-from crawld.benches import fleetnet
-from crawld.zsession import free_port, open_session
+from crawld.tools.benches import fleetnet
+from crawld.link.zsession import free_port, open_session
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -69,7 +69,7 @@ class Proc:
 
     def __init__(self, *args: str, env=None):
         self.args = list(args)
-        self.p = subprocess.Popen([sys.executable, "-m", "crawld.cli", *args], cwd=ROOT,
+        self.p = subprocess.Popen([sys.executable, "-m", "crawld", *args], cwd=ROOT,
                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                   env={**os.environ, **(env or {})}, start_new_session=True)
 
@@ -108,7 +108,7 @@ def procs():
 
 
 def run_cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "crawld.cli", *args], cwd=ROOT,
+    return subprocess.run([sys.executable, "-m", "crawld", *args], cwd=ROOT,
                           capture_output=True, text=True, timeout=timeout)
 
 
@@ -125,7 +125,7 @@ ROUTER = os.path.join(ROOT, "deploy", "crawld-router")
 
 
 def point_at(zdir, port: int) -> str:
-    """crawld.benches.fleetnet.point_at on tcp/127.0.0.1:port."""
+    """crawld.tools.benches.fleetnet.point_at on tcp/127.0.0.1:port."""
     return fleetnet.point_at(zdir, f"tcp/127.0.0.1:{port}")
 
 

@@ -9,7 +9,7 @@ import json
 import pytest
 import zenoh
 
-from crawld.zsession import free_port, reply_json
+from crawld.link.zsession import free_port, reply_json
 
 from .conftest import Router, point_at, run_cli, wait_for
 

@@ -18,7 +18,7 @@ from types import SimpleNamespace
 import pytest
 import zenoh
 
-from crawld.zsession import free_port, reply_json
+from crawld.link.zsession import free_port, reply_json
 
 from .conftest import ROOT, Router, point_at, wait_for
 

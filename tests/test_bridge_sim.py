@@ -9,8 +9,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from crawld import posture, protocol, robot
-from crawld.zsession import open_session
+from crawld.robots.nao import posture, joints as robot
+from crawld.link import protocol
+from crawld.link.zsession import open_session
 
 from .conftest import endpoint, wait_for
 

@@ -2,7 +2,7 @@
 
 import pytest
 
-from crawld.commands import CommandError, parse
+from crawld.daemon.commands import CommandError, parse
 from crawld.config import CommandConfig
 
 LIM = CommandConfig()

@@ -5,11 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from crawld import posture, robot, safety
-from crawld.commands import CommandError
+from crawld.robots.nao import posture, joints as robot
+from crawld.core import safety
+from crawld.daemon.commands import CommandError
 from crawld.config import Config
-from crawld.controller import Controller
-from crawld.protocol import Sensor
+from crawld.daemon.controller import Controller
+from crawld.link.protocol import Sensor
 
 DT = 0.01
 

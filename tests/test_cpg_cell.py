@@ -9,10 +9,10 @@ import warnings
 import numpy as np
 import pytest
 
-from crawld import phase
-from crawld.benches.cpg import PlainCpg
+from crawld.core import phase
+from crawld.tools.benches.cpg import PlainCpg
 from crawld.config import CpgConfig, FeedbackConfig
-from crawld.cpg import Cpg, derivatives, record
+from crawld.core.cpg import Cpg, derivatives, record
 
 NO_FEEDBACK = FeedbackConfig(fast=False, stop=False)
 PI = math.pi

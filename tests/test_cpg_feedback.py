@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from crawld import phase
+from crawld.core import phase
 from crawld.config import CpgConfig, FeedbackConfig
-from crawld.cpg import Cpg, record
-from crawld.robot import LIMBS
+from crawld.core.cpg import Cpg, record
+from crawld.robots.nao.joints import LIMBS
 
 PI = math.pi
 LARM, RARM = LIMBS.index("LArm"), LIMBS.index("RArm")

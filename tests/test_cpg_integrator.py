@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from crawld import gaits, phase
-from crawld.benches.cpg import PlainCpg
+from crawld.core import gaits, phase
+from crawld.tools.benches.cpg import PlainCpg
 from crawld.config import CpgConfig, FeedbackConfig
-from crawld.cpg import Cpg, record
+from crawld.core.cpg import Cpg, record
 
 NO_FEEDBACK = FeedbackConfig(fast=False, stop=False)
 

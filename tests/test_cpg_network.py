@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from crawld import gaits, phase
+from crawld.core import gaits, phase
 from crawld.config import CpgConfig, FeedbackConfig
-from crawld.cpg import Cpg, record
-from crawld.robot import LIMBS
+from crawld.core.cpg import Cpg, record
+from crawld.robots.nao.joints import LIMBS
 
 # The network is specified at the paper-range reference cadence (0.6 Hz stance, 1.2 Hz swing);
 # the robot's tuned default cadence is checked by the gait tests.

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from crawld import phase
+from crawld.core import phase
 
 
 def square_gait(t, period, duty, delays):

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from crawld.zsession import open_session
+from crawld.link.zsession import open_session
 
 from .conftest import endpoint, run_cli, wait_for
 

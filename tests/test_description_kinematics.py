@@ -6,8 +6,8 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from crawld import kinematics as kin
-from crawld import robot
+from crawld.robots.nao import kinematics as kin
+from crawld.robots.nao import joints as robot
 
 FK_POINTS = ("Head", "LShoulder", "LElbow", "LWrist", "LHip", "LKnee", "LAnkle",
              "RShoulder", "RElbow", "RWrist", "RHip", "RKnee", "RAnkle")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pybullet as p
 import pytest
 
-from crawld import robot, urdfgen
+from crawld.robots.nao import joints as robot, urdfgen
 
 # Published H25 V5 link masses (nao-h25.md), kg — typed independently of the generator.
 PUBLISHED_MASS = {
@@ -30,7 +30,7 @@ def nao():
 
 def test_committed_urdf_is_what_the_generator_writes():
     with open(robot.urdf_path()) as f:
-        assert f.read() == urdfgen.urdf(), "run `python -m crawld.urdfgen` and commit the result"
+        assert f.read() == urdfgen.urdf(), "run `python -m crawld.robots.nao.urdfgen` and commit the result"
 
 
 def test_urdf_has_the_24_main_joints_in_body_order_and_fixed_hands(nao):

@@ -51,7 +51,7 @@ def _pair(fig: dict) -> None:
 @pytest.mark.slow
 def test_bench_fleet_reports_every_figure_and_leaves_no_process():
     tag = f"crawld-fleet-test-{uuid.uuid4().hex}"
-    r = subprocess.run([sys.executable, "-m", "crawld.cli", "bench", "fleet", "--robots", "2",
+    r = subprocess.run([sys.executable, "-m", "crawld", "bench", "fleet", "--robots", "2",
                         "--seconds", "2", "--json"], cwd=ROOT, capture_output=True, text=True,
                        timeout=600, env={**os.environ, "CRAWLD_TEST_TAG": tag})
     left = _tagged(tag)
@@ -77,13 +77,13 @@ def test_bench_fleet_reports_every_figure_and_leaves_no_process():
 @pytest.mark.slow
 def test_bench_fleet_stopped_midway_stops_what_it_started():
     tag = f"crawld-fleet-test-{uuid.uuid4().hex}"
-    p = subprocess.Popen([sys.executable, "-m", "crawld.cli", "bench", "fleet", "--robots", "2",
+    p = subprocess.Popen([sys.executable, "-m", "crawld", "bench", "fleet", "--robots", "2",
                           "--seconds", "2"], cwd=ROOT, stdout=subprocess.DEVNULL,
                          stderr=subprocess.PIPE, text=True,
                          env={**os.environ, "CRAWLD_TEST_TAG": tag})
     try:
         # the first robot's daemon is up: the bench is in the middle of its first topology
-        wait_for(lambda: any("crawld.cli run" in c for c in _tagged(tag)), timeout=60,
+        wait_for(lambda: any("crawld run" in c for c in _tagged(tag)), timeout=60,
                  every=0.1, what="the bench's first daemon")
         p.send_signal(signal.SIGTERM)
         assert p.wait(60) == 143, p.stderr.read()

@@ -10,9 +10,9 @@ from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-from crawld import phase, stability
-from crawld import telemetry as tm
-from crawld.gaits import expected_lags
+from crawld.core import phase, stability
+from crawld.telemetry import stream as tm
+from crawld.core.gaits import expected_lags
 from tests.conftest import run_cli
 
 
@@ -65,7 +65,7 @@ def recorded(tmp_path_factory):
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", SEEDS)
 def test_torso_pitch_and_roll_stay_on_a_limit_cycle_over_120_s(seed, recorded):
-    from crawld import report
+    from crawld.telemetry import report
 
     res, rrd = recorded[seed]
     assert res["fell"] is False

@@ -4,7 +4,7 @@ grips the swinging knee, and only there is the lift switched in."""
 import pytest
 
 from crawld.config import GripConfig
-from crawld.grip import GripMonitor
+from crawld.core.grip import GripMonitor
 
 from tests.test_gait_crawl import sims
 

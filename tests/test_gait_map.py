@@ -10,7 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from crawld import extended, posture, robot, turning
+from crawld.core import extended, turning
+from crawld.robots.nao import posture, joints as robot
 from crawld.config import ExtendedConfig, TurnConfig
 
 P = posture.crawl()

@@ -6,8 +6,9 @@ from __future__ import annotations
 
 import pytest
 
-from crawld import phase, sweep
-from crawld.gaits import expected_lags
+from crawld.core import phase
+from crawld.tools import sweep
+from crawld.core.gaits import expected_lags
 from tests.test_gait_crawl import sims
 
 MJ = ("--engine", "mujoco", "--seed", "1")

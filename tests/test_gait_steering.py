@@ -10,7 +10,7 @@ import math
 import pytest
 
 from crawld.config import TurnConfig
-from crawld.steering import max_rate_dps
+from crawld.core.steering import max_rate_dps
 from tests.test_gait_crawl import sims
 
 TRACK = {(1.3, -1.0), (0.6, 0.5), (0.3, -0.5)}  # 1.3: open-loop turn +1 went −91° in 30 s;

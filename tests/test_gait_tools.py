@@ -9,7 +9,8 @@ import json
 import matplotlib.image as mpimg
 import pytest
 
-from crawld import config, evaluate, sweep
+from crawld import config
+from crawld.tools import evaluate, sweep
 from tests.conftest import run_cli
 
 

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from bridges.simworld import SimWorld
-from crawld import robot, safety
+from crawld.robots.nao import joints as robot
+from crawld.core import safety
 from crawld.config import Config
-from crawld.controller import Controller
+from crawld.daemon.controller import Controller
 
 DT = 0.01
 ARMS = [robot.INDEX[n] for n in ("LShoulderPitch", "RShoulderPitch")]

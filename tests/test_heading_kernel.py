@@ -12,7 +12,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from crawld import heading
+from crawld.core import heading
 from crawld.config import ImuConfig
 
 angles = st.floats(-math.pi, math.pi)

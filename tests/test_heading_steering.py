@@ -9,9 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from crawld import commands, heading, steering, turning
+from crawld.daemon import commands
+from crawld.core import heading, steering, turning
 from crawld.config import CommandConfig, ExtendedConfig, ImuConfig, TurnConfig
-from crawld.kinematics import rot_x, rot_y, rot_z
+from crawld.robots.nao.kinematics import rot_x, rot_y, rot_z
 
 DT = 0.01
 PITCH = math.radians(57.0)  # the crawl posture's torso pitch

@@ -9,8 +9,8 @@ import json
 import pytest
 import zenoh
 
-from crawld.benches import fleetnet
-from crawld.zsession import free_port, reply_json
+from crawld.tools.benches import fleetnet
+from crawld.link.zsession import free_port, reply_json
 
 from .conftest import Router, wait_for
 

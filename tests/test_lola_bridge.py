@@ -14,10 +14,11 @@ import numpy as np
 import pytest
 
 from bridges import lola
-from crawld import posture, protocol, robot
+from crawld.robots.nao import posture, joints as robot
+from crawld.link import protocol
 from crawld.config import Config
-from crawld.daemon import daemon_keys
-from crawld.zsession import open_session, query_json
+from crawld.daemon.service import daemon_keys
+from crawld.link.zsession import open_session, query_json
 
 from .conftest import endpoint, run_cli, wait_for
 

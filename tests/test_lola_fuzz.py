@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from bridges import lola_frames as lola
-from crawld import robot
+from crawld.robots.nao import joints as robot
 
 from .conftest import wait_for
 from .test_lola_bridge import I_SP, Lola

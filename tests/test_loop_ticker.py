@@ -6,7 +6,7 @@ import time
 import numpy as np
 import pytest
 
-from crawld.loop import MAX_TICK_PERIODS, ExternalTicker, LoopStats, Ticker, robot_dt
+from crawld.daemon.loop import MAX_TICK_PERIODS, ExternalTicker, LoopStats, Ticker, robot_dt
 
 SUMMARY_KEYS = {"rate_hz", "ticks", "overruns", "jitter_us", "compute_us"}
 PCT_KEYS = {"p50", "p99", "max"}

@@ -12,8 +12,9 @@ import pytest
 import qi
 
 from bridges import virtual_naoqi as vn
-from crawld import posture, protocol, robot
-from crawld.zsession import free_port, open_session
+from crawld.robots.nao import posture, joints as robot
+from crawld.link import protocol
+from crawld.link.zsession import free_port, open_session
 
 from .conftest import endpoint, wait_for
 

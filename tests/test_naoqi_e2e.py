@@ -11,8 +11,8 @@ import pytest
 import qi
 
 from bridges import virtual_naoqi as vn
-from crawld import robot
-from crawld.zsession import free_port, open_session
+from crawld.robots.nao import joints as robot
+from crawld.link.zsession import free_port, open_session
 
 from .conftest import endpoint, run_cli, wait_for
 

@@ -7,7 +7,8 @@ import pytest
 from bridges.common import Watchdog
 from bridges.shaper import Shaper
 from bridges.naoqi_backends import backoff_s, choose_backend, version_tuple
-from crawld import posture, protocol, robot
+from crawld.robots.nao import posture, joints as robot
+from crawld.link import protocol
 
 DT = 0.02  # 50 Hz, the bridge's default rate
 N = robot.N_JOINTS

@@ -9,8 +9,8 @@ import qi
 
 from bridges import virtual_naoqi as vn
 from bridges.naoqi_backends import BATTERY_KEY, IMU_KEYS, POSITION_KEYS
-from crawld import posture, robot
-from crawld.zsession import free_port
+from crawld.robots.nao import posture, joints as robot
+from crawld.link.zsession import free_port
 
 from .conftest import wait_for
 

@@ -8,7 +8,7 @@ import threading
 
 import pytest
 
-from crawld.notify import Notifier
+from crawld.daemon.notify import Notifier
 
 HALF_NS = 1_000_000_000  # WATCHDOG_USEC=2 s → ping every 1 s
 

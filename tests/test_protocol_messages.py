@@ -7,8 +7,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from crawld import protocol
-from crawld.robot import N_JOINTS
+from crawld.link import protocol
+from crawld.robots.nao.joints import N_JOINTS
 
 from .conftest import wait_for
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from crawld import report
+from crawld.telemetry import report
 from tests.conftest import run_cli
 from tests.test_telemetry_recording import record
 

@@ -6,10 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from crawld import posture, robot, safety
+from crawld.robots.nao import posture, joints as robot
+from crawld.core import safety
 from crawld.config import Config
-from crawld.controller import Controller
-from crawld.protocol import CONTACT_BITS, Sensor
+from crawld.daemon.controller import Controller
+from crawld.link.protocol import CONTACT_BITS, Sensor
 
 CFG = Config()
 DT = 0.01

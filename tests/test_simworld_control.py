@@ -8,7 +8,7 @@ import pytest
 
 from bridges.sim import make_world
 from bridges.world import World, crawl_posture_vector
-from crawld import robot
+from crawld.robots.nao import joints as robot
 from crawld.config import Config
 
 ONE = np.ones(robot.N_JOINTS)

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from bridges.simworld import SimWorld
-from crawld import robot
-from crawld.benches.sim import open_loop_crawl
+from crawld.robots.nao import joints as robot
+from crawld.tools.benches.sim import open_loop_crawl
 from crawld.config import Config
 
 

@@ -11,10 +11,10 @@ import pytest
 
 from bridges.sim import make_world
 from bridges.simworld import SimWorld, crawl_posture_vector
-from crawld import robot
+from crawld.robots.nao import joints as robot
 from crawld.config import Config
-from crawld.posture import CRAWL_LEFT, HEAD
-from crawld.protocol import CONTACT_BITS
+from crawld.robots.nao.posture import CRAWL_LEFT, HEAD
+from crawld.link.protocol import CONTACT_BITS
 
 ALL_FOURS = {"LHand", "RHand", "LKnee", "RKnee"}
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from crawld.stability import limit_cycle, variation
+from crawld.core.stability import limit_cycle, variation
 
 RATE = 100.0
 

@@ -9,11 +9,11 @@ import os
 
 import numpy as np
 
-from crawld import robot as nao
-from crawld import telemetry as tm
+from crawld.robots.nao import joints as nao
+from crawld.telemetry import stream as tm
 from crawld.config import TelemetryConfig
-from crawld.report import read
-from crawld.telemetry import Telemetry
+from crawld.telemetry.report import read
+from crawld.telemetry.stream import Telemetry
 from tests.test_telemetry_recording import (MINI_JOINTS, MINI_URDF, saving_viewer, stop_viewer,
                                             synthetic_records, ticks_saved, verify)
 
@@ -90,7 +90,7 @@ def test_footer_sink_is_rerun_own_footer(tmp_path):
 def test_serve_keeps_only_serve_memory_mb_for_a_late_viewer(tmp_path):
     """1 MiB of buffer, ≈ 10 MB logged before any viewer connects: the late viewer gets the
     newest ticks and the static model, the oldest ticks were dropped by the server."""
-    from crawld.zsession import free_port
+    from crawld.link.zsession import free_port
     from tests.conftest import wait_for
 
     n = 3000

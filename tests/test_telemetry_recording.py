@@ -12,11 +12,11 @@ import threading
 import numpy as np
 import pytest
 
-from crawld import robot as nao
-from crawld import telemetry as tm
+from crawld.robots.nao import joints as nao
+from crawld.telemetry import stream as tm
 from crawld.config import TelemetryConfig
-from crawld.report import read
-from crawld.telemetry import Telemetry, TickRecord
+from crawld.telemetry.report import read
+from crawld.telemetry.stream import Telemetry, TickRecord
 
 DATA = os.path.join(os.path.dirname(__file__), "data")
 MINI_URDF = os.path.join(DATA, "mini_nao.urdf")
@@ -216,7 +216,7 @@ def test_valid_specs_parse_to_kind_and_target(spec, kind, target):
 def test_serve_gives_a_web_viewer_url_and_a_grpc_endpoint_a_rerun_client_streams_from(tmp_path):
     import urllib.request
 
-    from crawld.zsession import free_port
+    from crawld.link.zsession import free_port
     from tests.conftest import wait_for
 
     g, w = free_port(), free_port()

@@ -9,10 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from crawld import robot as nao
-from crawld import telemetry as tm
+from crawld.robots.nao import joints as nao
+from crawld.telemetry import stream as tm
 from crawld.config import TelemetryConfig
-from crawld.report import read
+from crawld.telemetry.report import read
 from tests.conftest import run_cli
 from tests.test_report_figures import plotted
 from tests.test_telemetry_recording import verify

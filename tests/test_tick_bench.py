@@ -1,7 +1,7 @@
 """`crawld bench tick` keeps its CLI contract, and its baseline is the same tick: the kernels and
 the readable functions drive the controller to the same commands."""
 
-from crawld.benches import tick as bench
+from crawld.tools.benches import tick as bench
 from crawld.config import Config
 
 from .conftest import bench_json, run_cli

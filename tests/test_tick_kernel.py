@@ -12,7 +12,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from crawld import extended, posture, robot, safety, tick
+from crawld.core import extended, safety, tick
+from crawld.robots.nao import posture, joints as robot
 from crawld.config import ExtendedConfig
 
 N = robot.N_JOINTS

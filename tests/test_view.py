@@ -5,7 +5,7 @@ reader."""
 import json
 import warnings
 
-from crawld.zsession import open_session
+from crawld.link.zsession import open_session
 
 from .conftest import endpoint, run_cli, wait_for
 

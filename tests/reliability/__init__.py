@@ -19,9 +19,10 @@ from collections import deque
 import numpy as np
 import zenoh
 
-from crawld import protocol, safety
+from crawld.link import protocol
+from crawld.core import safety
 from crawld.config import Config
-from crawld.zsession import open_session, query_json
+from crawld.link.zsession import open_session, query_json
 
 from ..conftest import endpoint, wait_for
 

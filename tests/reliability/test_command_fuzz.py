@@ -12,8 +12,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from crawld import commands
-from crawld.commands import GAITS, MODES, CommandError
+from crawld.daemon import commands
+from crawld.daemon.commands import GAITS, MODES, CommandError
 
 from ..conftest import endpoint, wait_for
 from . import CFG, Observer, drained

@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from crawld import posture
-from crawld.controller import FALL_HOLD_S, FALL_RELAX_S, Controller
-from crawld.protocol import Sensor
+from crawld.robots.nao import posture
+from crawld.daemon.controller import FALL_HOLD_S, FALL_RELAX_S, Controller
+from crawld.link.protocol import Sensor
 
 from ..conftest import run_cli, wait_for
 from . import CFG, Stack, fallen_sample, ms, roll_deg

@@ -9,7 +9,7 @@ import os
 
 import pytest
 
-from crawld.zsession import free_port
+from crawld.link.zsession import free_port
 
 from ..conftest import ROOT, Router, point_at, run_cli, wait_for
 

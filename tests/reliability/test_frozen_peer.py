@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from crawld.zsession import LEASE_MS
+from crawld.link.zsession import LEASE_MS
 
 from ..conftest import wait_for
 from . import CFG, Stack, ms

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from crawld.protocol import CONTACT_BITS
+from crawld.link.protocol import CONTACT_BITS
 
 from ..conftest import run_cli, wait_for
 from . import CFG, SLACK_TIMEOUT, Stack, tail

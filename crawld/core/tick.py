@@ -1,0 +1,168 @@
+"""The crawling tick compiled: measured x (eq 7), the extended map (Fig 4 right, eq 8), the
+`engage` blend, NAO's joint range and the slew limit, written into preallocated arrays.
+
+The readable reference is crawld.extended (joint_targets, measured_x) and crawld.safety
+(limit, slew_step); tests/test_tick_kernel.py checks these kernels against them over random
+cell states, postures, Al/Ar, strides and knee-lift settings. They agree bit for bit except
+where eq 8's exponential enters: NumPy evaluates np.exp on arrays with its own SIMD code
+(AVX-512 on this machine), numba calls libm's exp, and the two differ by one ulp in a few per
+cent of arguments (≤ 1 ulp of the Gaussian, ≈ 1e-16 rad of ElbowRoll/KneePitch). The commands
+go out as float32, which hides that difference.
+
+Why compiled: the same work in NumPy on 26-element vectors is ≈ 25 small array operations per
+tick, each a few µs of interpreter and allocation (docs/benchmarks.md "Control tick"); the
+kernels do it in a fraction of a µs, and numba's dispatch (≈ 0.1–0.25 µs per argument) is then
+the cost, so arguments are grouped: constants of the map in one float64 array, joint indices in
+one int64 array, the per-joint vectors passed as they are.
+
+numba freezes globals into its cache and does not see changes in other files (numba#1833), so
+nothing here reads crawld.robot or crawld.config inside a kernel: joint indices, limits and
+parameters are arguments, built by `Layout` / `map_params` from those modules at run time.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from crawld.robots.nao import joints as robot
+from crawld.config import ExtendedConfig
+
+# Rows of the joint-index array (L then R of each pair), built by `joint_index`.
+SHOULDER_PITCH, HIP_PITCH, ELBOW_ROLL, SHOULDER_ROLL, HIP_ROLL, KNEE_PITCH = 0, 2, 4, 6, 8, 10
+_PAIRS = ("ShoulderPitch", "HipPitch", "ElbowRoll", "ShoulderRoll", "HipRoll", "KneePitch")
+
+# Slots of the map's parameter array, built by `map_params`.
+(P_SHOULDER_AMP, P_HIP_AMP, P_GAMMA, P_TAU, P_ELBOW_GAIN, P_SHOULDER_ROLL_AMP,
+ P_SHOULDER_ROLL_PHASE, P_HIP_ROLL_PHASE, P_KNEE_LIFT_ROLL, P_KNEE_LIFT_KNEE,
+ P_KNEE_LIFT_TAU) = range(11)
+PHASES = {"swing": 0.0, "x": 1.0, "y": 2.0}  # extended.roll_signal's phases, as numbers
+
+
+def joint_index() -> np.ndarray:
+    """Body-order indices of the joints the map drives: L and R of each of _PAIRS."""
+    return np.array([robot.INDEX[s + j] for j in _PAIRS for s in "LR"], dtype=np.int64)
+
+
+def map_params(cfg: ExtendedConfig) -> np.ndarray:
+    """The extended map's constants as the kernels read them (slots P_*)."""
+    p = np.zeros(11)
+    p[P_SHOULDER_AMP], p[P_HIP_AMP] = cfg.shoulder_amp, cfg.hip_amp
+    p[P_GAMMA], p[P_TAU], p[P_ELBOW_GAIN] = cfg.gamma, cfg.tau, cfg.elbow_gain
+    p[P_SHOULDER_ROLL_AMP] = cfg.shoulder_roll_amp
+    p[P_SHOULDER_ROLL_PHASE] = PHASES[cfg.shoulder_roll_phase]
+    p[P_HIP_ROLL_PHASE] = PHASES[cfg.hip_roll_phase]
+    p[P_KNEE_LIFT_ROLL], p[P_KNEE_LIFT_KNEE] = cfg.knee_lift_roll, cfg.knee_lift_knee
+    p[P_KNEE_LIFT_TAU] = cfg.knee_lift_tau
+    return p
+
+
+# np.maximum / np.minimum exactly, NaN included (a NaN target must stay NaN, so the protocol
+# refuses it, rather than be silently replaced by a limit).
+@njit(cache=True, inline="always")
+def _max(a, b):
+    return a if (a >= b or a != a) else b
+
+
+@njit(cache=True, inline="always")
+def _min(a, b):
+    return a if (a <= b or a != a) else b
+
+
+@njit(cache=True, inline="always")
+def _roll_signal(x, y, phase, r):
+    """extended.roll_signal for one cell: 0 swing, 1 x, 2 y."""
+    if phase == 0.0:
+        return _max(0.0, -y) / r
+    if phase == 1.0:
+        return x / r
+    return y / r
+
+
+@njit(cache=True)
+def measured_x(q_meas, posture, p, idx, k_left, k_right, out):
+    """extended.measured_x into out (LArm, RArm, LLeg, RLeg): the cells' x read back from the
+    measured ShoulderPitch / HipPitch through the pitch map's inverse."""
+    for s in range(2):
+        k = k_left if s == 0 else k_right
+        j = idx[SHOULDER_PITCH + s]
+        out[s] = (posture[j] - q_meas[j]) / _max(p[P_SHOULDER_AMP] * k, 1e-6)
+        j = idx[HIP_PITCH + s]
+        out[2 + s] = (posture[j] - q_meas[j]) / _max(p[P_HIP_AMP] * k, 1e-6)
+
+
+@njit(cache=True)
+def crawl_command(x, y, posture, p, idx, omega, mu, al, ar, k_left, k_right, sweep, engage,
+                  q_prev, max_step, lower, upper, out):
+    """One crawling tick's joint command into out (must not be q_prev):
+    q = extended.joint_targets(x, y, posture, …, omega, mu, al, ar, (k_left, k_right)),
+    blended posture + engage·(q − posture), then safety.limit(·, q_prev, max_step): at most
+    max_step from q_prev and inside [lower, upper]. Same operations in the same order as the
+    readable functions, so the same rounding."""
+    n = posture.shape[0]
+    for j in range(n):
+        out[j] = posture[j]
+    r = math.sqrt(mu)
+    sw = math.sqrt(omega)
+    knee_on = p[P_KNEE_LIFT_ROLL] != 0.0 or p[P_KNEE_LIFT_KNEE] != 0.0
+    for s in range(2):  # left, right; SIDE = +1, −1 mirrors the roll joints
+        side = 1.0 if s == 0 else -1.0
+        k = k_left if s == 0 else k_right
+        a = al if s == 0 else ar
+        xa, ya, xl, yl = x[s], y[s], x[2 + s], y[2 + s]
+        j = idx[SHOULDER_PITCH + s]
+        out[j] = posture[j] - p[P_SHOULDER_AMP] * k * xa
+        j = idx[HIP_PITCH + s]
+        out[j] = posture[j] - p[P_HIP_AMP] * k * xl
+        d = ya + r  # eq 8, centred on mid-swing y = −√μ
+        lift = p[P_ELBOW_GAIN] * (p[P_GAMMA] * math.exp(-sw * (d * d) / p[P_TAU]))
+        j = idx[ELBOW_ROLL + s]
+        out[j] = posture[j] - side * lift
+        j = idx[SHOULDER_ROLL + s]
+        out[j] = posture[j] + side * p[P_SHOULDER_ROLL_AMP] * _roll_signal(
+            xa, ya, p[P_SHOULDER_ROLL_PHASE], r) + sweep * xa / r
+        j = idx[HIP_ROLL + s]
+        out[j] = posture[j] + side * a * _roll_signal(xl, yl, p[P_HIP_ROLL_PHASE], r)
+        if knee_on:
+            d = yl + r
+            knee = 1.0 * math.exp(-sw * (d * d) / p[P_KNEE_LIFT_TAU])
+            out[j] += side * p[P_KNEE_LIFT_ROLL] * knee
+            j = idx[KNEE_PITCH + s]
+            out[j] += p[P_KNEE_LIFT_KNEE] * knee
+    for j in range(n):
+        qj = _min(_max(out[j], lower[j]), upper[j])  # robot.clip_to_limits
+        qj = posture[j] + engage * (qj - posture[j])
+        step = _min(_max(qj - q_prev[j], -max_step[j]), max_step[j])  # safety.limit
+        out[j] = _min(_max(q_prev[j] + step, lower[j]), upper[j])
+
+
+@njit(cache=True)
+def limit(q_new, q_prev, max_step, lower, upper, out):
+    """safety.limit into out: q_new moved at most max_step from q_prev, then into the range."""
+    for j in range(q_new.shape[0]):
+        step = _min(_max(q_new[j] - q_prev[j], -max_step[j]), max_step[j])
+        out[j] = _min(_max(q_prev[j] + step, lower[j]), upper[j])
+
+
+def warm_up(posture: np.ndarray, p: np.ndarray, idx: np.ndarray) -> None:
+    """Compile, or load from numba's cache, every kernel now: the first crawling tick must not
+    wait seconds for it (as crawld.cpg.Cpg does for the CPG). Touches no state."""
+    n = posture.shape[0]
+    out, x = np.zeros(n), np.zeros(4)
+    measured_x(posture, posture, p, idx, 1.0, 1.0, x)
+    crawl_command(x, x, posture, p, idx, 1.0, 1.0, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0, posture, out,
+                  robot.LOWER, robot.UPPER, out)
+    limit(posture, posture, out, robot.LOWER, robot.UPPER, out)
+
+
+class Buffers:
+    """Two preallocated command vectors used in turn, so the array a tick returns is never the
+    one the next tick reads as q_prev and writes (a caller may keep the last two)."""
+
+    def __init__(self, n: int = robot.N_JOINTS):
+        self._a, self._b = np.zeros(n), np.zeros(n)
+
+    def other_than(self, q_prev: np.ndarray) -> np.ndarray:
+        return self._b if q_prev is self._a else self._a

@@ -1,0 +1,1 @@
+"""The link between the daemon and a bridge: the binary wire format and the zenoh sessions."""

@@ -1,0 +1,207 @@
+"""`crawld bench sim [--engine pybullet|mujoco|both]`: lockstep real-time factor of the simulated
+NAO (bridges.simworld on PyBullet, bridges.mjworld on MuJoCo; both: in this process, their
+periods in alternating stretches, and the ratio).
+
+The measured run is what the lockstep bridge does per control period: apply a command, step
+one period of physics, read the sensors. The command is an open-loop crawl (sinusoidal
+shoulders and hips, elbow lift in swing) at 100 Hz, so the contacts are those of real use.
+The baseline, in the same run, is a second world with the same seed fed the same commands
+and stepped with bare engine steps (World.physics) timed alone: the world is deterministic, so that
+is exactly the physics of the measured run without any of our per-period Python work.
+"""
+
+from __future__ import annotations
+
+import gc
+import json
+import math
+import os
+import time
+
+import numpy as np
+
+from bridges.sim import make_world
+from bridges.world import World, crawl_posture_vector
+from crawld.robots.nao import joints as robot
+from crawld.config import Config
+
+TARGET = {"pybullet": 20.0, "mujoco": 50.0}  # DESIGN.md; issue 15 for MuJoCo
+LIMIT = {"pybullet": "PyBullet stepSimulation (24 joint-motor rows + contacts per step)",
+         "mujoco": "MuJoCo mj_step (24 position servos + contacts per step)"}
+# Open-loop crawl (crawl-findings.md amplitudes), so the contacts are those of real use:
+# limb phases, stride frequency, ShoulderPitch/HipPitch rad per unit x, elbow lift in swing.
+PHASES = {"LArm": 0.0, "RArm": math.pi, "LLeg": math.pi, "RLeg": 0.0}
+STRIDE_HZ = 0.8
+A_ARM, A_LEG, L_ELB = 0.15, 0.25, 0.9
+
+
+def open_loop_crawl(periods: int, period: float, elbow_lift: float = L_ELB) -> np.ndarray:
+    """periods × 26 targets: x = cos, y = sin of each limb's phase (y < 0 swing, the limb
+    moving forward); pitch = posture − A·x, elbow bent by elbow_lift·max(0, −y) in swing."""
+    out = np.tile(crawl_posture_vector(), (periods, 1))
+    t = np.arange(periods) * period
+    for limb, offset in PHASES.items():
+        phase = 2 * math.pi * STRIDE_HZ * t + offset
+        x, swing = np.cos(phase), np.maximum(0.0, -np.sin(phase))
+        s = limb[0]
+        if limb.endswith("Arm"):
+            out[:, robot.INDEX[s + "ShoulderPitch"]] -= A_ARM * x
+            elbow = robot.INDEX[s + "ElbowRoll"]  # bends negative on the left, positive right
+            out[:, elbow] -= robot.MIRROR[elbow] * elbow_lift * swing
+        else:
+            out[:, robot.INDEX[s + "HipPitch"]] -= A_LEG * x
+    return robot.clip_to_limits(out)
+
+
+def _interleaved(measured: World, replay: World, commands: np.ndarray, period: float) -> dict:
+    """Per period: the measured world does apply + step + sensors, the replay world (same seed,
+    so the same physics) does apply + bare engine steps, timed alone. Interleaving them
+    exposes both to the same load from other processes on the box."""
+    one = np.ones(robot.N_JOINTS)
+    n = round(period * replay.cfg.sim.physics_hz)
+    clock, cpu = time.perf_counter, time.process_time
+    keys = ("apply", "step", "sensors", "wall", "cpu", "physics", "physics_cpu")
+    spent = dict.fromkeys(keys, 0.0)
+    gc.collect()
+    gc.disable()
+    try:
+        for q in commands:
+            c0, t0 = cpu(), clock()
+            measured.apply(q, one)
+            t1 = clock()
+            measured.step(period)
+            t2 = clock()
+            measured.sensors()
+            t3, c3 = clock(), cpu()
+            replay.apply(q, one)
+            replay.drive(period)
+            c4, t4 = cpu(), clock()
+            replay.physics(n)
+            t5, c5 = clock(), cpu()
+            spent["apply"] += t1 - t0
+            spent["step"] += t2 - t1
+            spent["sensors"] += t3 - t2
+            spent["wall"] += t3 - t0
+            spent["cpu"] += c3 - c0
+            spent["physics"] += t5 - t4
+            spent["physics_cpu"] += c5 - c4
+    finally:
+        gc.enable()
+    return spent
+
+
+class _Run:
+    """One engine's measured and replay worlds, its commands and the time spent so far."""
+
+    def __init__(self, engine: str, cfg: Config, seconds: float):
+        self.engine, self.cfg = engine, cfg
+        self.period = 1.0 / cfg.sim.control_hz
+        self.commands = open_loop_crawl(round(seconds / self.period), self.period)
+        self.measured, self.replay = make_world(engine, cfg), make_world(engine, cfg)
+        self.spent: dict[str, float] = {}
+
+    def run(self, lo: int, hi: int) -> None:
+        part = _interleaved(self.measured, self.replay, self.commands[lo:hi], self.period)
+        for k, v in part.items():
+            self.spent[k] = self.spent.get(k, 0.0) + v
+
+    def result(self) -> dict:
+        try:
+            distance = float(self.measured.torso_pose()[0][0])
+            # the baseline is only the same physics if both worlds ended bit-identical
+            identical = all(np.array_equal(a, b) for a, b in zip(self.measured.base_pose(),
+                                                                 self.replay.base_pose()))
+        finally:
+            self.measured.close()
+            self.replay.close()
+        return _figures(self.engine, self.cfg, len(self.commands), self.period, self.spent,
+                        distance, identical)
+
+
+def measure(engine: str, cfg: Config, seconds: float) -> dict:
+    r = _Run(engine, cfg, seconds)
+    r.run(0, len(r.commands))
+    return r.result()
+
+
+def measure_both(cfg: Config, seconds: float, segments: int = 10) -> dict[str, dict]:
+    """Both engines, their periods interleaved in `segments` alternating stretches, so that a
+    change of load on the box falls on both and the ratio stays the engines' own."""
+    runs = [_Run(e, cfg, seconds) for e in ("pybullet", "mujoco")]
+    n = len(runs[0].commands)
+    cuts = [round(i * n / segments) for i in range(segments + 1)]
+    for lo, hi in zip(cuts, cuts[1:]):
+        for r in runs:
+            r.run(lo, hi)
+    return {r.engine: r.result() for r in runs}
+
+
+def _figures(engine: str, cfg: Config, periods: int, period: float, run: dict, distance: float,
+             identical: bool) -> dict:
+    sim_s = periods * period
+    steps = periods * round(period * cfg.sim.physics_hz)
+    physics = run["physics"]
+    rtf, cpu_rtf, base_rtf = sim_s / run["wall"], sim_s / run["cpu"], sim_s / physics
+    shares = {
+        "physics": physics / run["wall"],
+        "step_python": max(0.0, run["step"] - physics) / run["wall"],
+        "apply": run["apply"] / run["wall"],
+        "sensors": run["sensors"] / run["wall"],
+    }
+    shares["loop"] = max(0.0, 1.0 - sum(shares.values()))
+    return {
+        "engine": engine,
+        "realtime_factor": round(rtf, 2),
+        "baseline_realtime_factor": round(base_rtf, 2),
+        "cpu_realtime_factor": round(cpu_rtf, 2),
+        "baseline_cpu_realtime_factor": round(sim_s / run["physics_cpu"], 2),
+        "physics_hz": cfg.sim.physics_hz,
+        "control_hz": cfg.sim.control_hz,
+        "solver_iterations": cfg.sim.solver_iterations,
+        "sim_seconds": round(sim_s, 3),
+        "wall_seconds": round(run["wall"], 3),
+        "physics_step_us": round(1e6 * physics / steps, 1),
+        "period_us": round(1e6 * run["wall"] / periods, 1),
+        "shares": {k: round(v, 3) for k, v in shares.items()},
+        "limited_by": LIMIT[engine] if shares["physics"] > 0.5 else "per-period Python work",
+        "target": TARGET[engine],
+        "cpus": os.cpu_count(),
+        "torso_x_m": round(distance, 3),
+        "replay_identical": identical,
+    }
+
+
+def _print(r: dict) -> None:
+    name = {"pybullet": "PyBullet", "mujoco": "MuJoCo"}[r["engine"]]
+    print(f"{name} NAO lockstep, {r['sim_seconds']:.1f} s sim at {r['physics_hz']:g} Hz physics, "
+          f"{r['control_hz']:g} Hz commands")
+    print(f"  lockstep  apply+step+sensors: {r['realtime_factor']:6.2f}x real time "
+          f"(CPU {r['cpu_realtime_factor']:.2f}x), {r['period_us']:.0f} us per period")
+    print(f"  baseline  same physics, bare engine steps: {r['baseline_realtime_factor']:6.2f}x "
+          f"real time, {r['physics_step_us']:.0f} us per step")
+    print("  time share: " + ", ".join(f"{k} {100 * v:.1f}%" for k, v in r["shares"].items()))
+    if not r["replay_identical"]:
+        print("  warning: the replay world diverged, the baseline is not the same physics")
+    met = "met" if r["realtime_factor"] >= r["target"] else "not met"
+    print(f"  limited by {r['limited_by']}; target {r['target']:g}x: {met}")
+
+
+def main(args, cfg: Config) -> int:
+    seconds = args.seconds if args.seconds is not None else 20.0
+    if not (0 < seconds <= 3600):
+        print(f"--seconds {seconds}: must be in (0, 3600]")
+        return 1
+    engine = getattr(args, "engine", "pybullet")
+    if engine != "both":
+        result = measure(engine, cfg, seconds)
+        _print(result)
+    else:  # side by side in this process, interleaved: the ratio is the figure
+        runs = measure_both(cfg, seconds)
+        for r in runs.values():
+            _print(r)
+        ratio = runs["mujoco"]["realtime_factor"] / runs["pybullet"]["realtime_factor"]
+        print(f"MuJoCo / PyBullet: {ratio:.2f}x")
+        result = {**runs, "ratio_mujoco_pybullet": round(ratio, 2)}
+    if args.json:
+        print(json.dumps(result))
+    return 0
