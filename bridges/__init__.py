@@ -1,1 +1,1 @@
-"""Robot-side bridges: processes that own a robot and speak crawld.protocol over zenoh."""
+"""Robot-side bridges: processes that own a robot and speak crawld.link.protocol over zenoh."""

@@ -15,6 +15,7 @@ import time
 import zenoh
 
 from crawld.link import protocol
+from crawld.robots import NAO
 from crawld.link.zsession import control_publisher, reply_json
 
 log = logging.getLogger("crawld.bridge")
@@ -64,8 +65,11 @@ class Watchdog:
 class BridgeServer:
     """The zenoh side of a bridge: command subscriber, sensor publisher, status, liveliness."""
 
-    def __init__(self, session: zenoh.Session, robot: str, backend: str, status_extra=None):
+    def __init__(self, session: zenoh.Session, robot: str, backend: str, status_extra=None,
+                 n_joints: int | None = None):
+        """n_joints: the robot's (a command for another count is refused); default the NAO's."""
         self.session, self.robot, self.backend = session, robot, backend
+        self.n_joints = n_joints or NAO.n_joints
         self.keys = protocol.keys(robot)
         self._status_extra = status_extra or (lambda: {})
         self._cond = threading.Condition()
@@ -92,7 +96,7 @@ class BridgeServer:
     # --- commands -------------------------------------------------------------------------
     def _on_command(self, sample: zenoh.Sample) -> None:
         try:
-            cmd = protocol.decode_command(sample.payload.to_bytes())
+            cmd = protocol.decode_command(sample.payload.to_bytes(), self.n_joints)
         except protocol.ProtocolError as e:
             self.rejected += 1
             self.last_error = f"command refused: {e}"

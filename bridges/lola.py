@@ -31,7 +31,7 @@ from bridges.lola_frames import (FRAME_S, JOINTS, R_HYP, FrameError, command_fra
                                  parse_frame)
 from bridges.shaper import Shaper
 from crawld.link import protocol
-from crawld.robots.nao import joints as robot
+from crawld.robots import NAO as robot
 from crawld.config import Config
 
 log = logging.getLogger("crawld.bridge.lola")
@@ -121,7 +121,7 @@ class LolaBridge:
         self.frames += 1
         self.counters["frames"] += 1
         t = self.frames * FRAME_S
-        dq = np.zeros(robot.N_JOINTS) if self._q_prev is None else (f["q"] - self._q_prev) / FRAME_S
+        dq = np.zeros(robot.n_joints) if self._q_prev is None else (f["q"] - self._q_prev) / FRAME_S
         self._q_prev = f["q"]
         self.server.publish(protocol.Sensor(
             seq=0, stamp_ns=0, sim_time=t, ack=self._ack, q=f["q"], dq=dq,
@@ -134,8 +134,8 @@ class LolaBridge:
         """Every frame gets a reply: what the shaper sent last (or the measured state when it
         has sent nothing yet: change nothing)."""
         if q is not None:
-            q = robot.clip_to_limits(q)
-            q[R_HYP] = q[robot.INDEX["LHipYawPitch"]]
+            q = robot.clip(q)
+            q[R_HYP] = q[robot.index["LHipYawPitch"]]
             self.q_out = q
             if self.shaper.cmd is not None:
                 self._ack = self.shaper.cmd.seq
@@ -228,7 +228,7 @@ def main(args, cfg: Config) -> int:
     robot_name = args.robot or cfg.robot.name
     listen = args.listen or cfg.zenoh.bridge_listen
     connect = args.connect or cfg.zenoh.listen
-    from crawld.daemon.rt import gc_guard, realtime_setup
+    from crawld.rt import gc_guard, realtime_setup
 
     # every frame must be answered within its 12 ms: the robot's real-time loop, as the sim
     # bridge's; set before the session opens so zenoh's threads share the policy

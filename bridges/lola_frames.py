@@ -17,7 +17,7 @@ import msgpack
 import numpy as np
 
 from crawld.link import protocol
-from crawld.robots.nao import joints as robot
+from crawld.robots import NAO as robot
 
 FRAME_S = 0.012
 # LoLA's joint order (LoLA RoboCupper documentation, as nao_lola's lola_enums.hpp lists it): one
@@ -27,8 +27,8 @@ JOINTS = ("HeadYaw", "HeadPitch", "LShoulderPitch", "LShoulderRoll", "LElbowYaw"
           "LAnkleRoll", "RHipRoll", "RHipPitch", "RKneePitch", "RAnklePitch", "RAnkleRoll",
           "RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll", "RWristYaw", "LHand",
           "RHand")
-TO_BODY = np.array([robot.INDEX[n] for n in JOINTS])  # LoLA index → Body index
-R_HYP = robot.INDEX["RHipYawPitch"]
+TO_BODY = np.array([robot.index[n] for n in JOINTS])  # LoLA index → Body index
+R_HYP = robot.index["RHipYawPitch"]
 SIZES = {"Accelerometer": 3, "Angles": 2, "Battery": 4, "FSR": 8, "Gyroscope": 3, "Position": 25,
          "Stiffness": 25}  # what we read; the other keys (Current, Sonar, Touch, ...) are ignored
 # LoLA's other keys: not read, but checked for shape, so that a truncated frame completed by the
@@ -40,10 +40,10 @@ MAX_KEYS = 64  # LoLA sends 13; a map far larger is not LoLA
 # calibration (beyond it a reading is not a joint's). The gyro's ±2000 °/s is 35 rad/s, the
 # accelerometer's ±16 g 157 m/s²; an FSR reads kg (slightly negative when calibrated off).
 POS_MARGIN = 0.3
-_LO = {"Position": robot.LOWER[TO_BODY] - POS_MARGIN, "Stiffness": np.zeros(25),
+_LO = {"Position": robot.lower[TO_BODY] - POS_MARGIN, "Stiffness": np.zeros(25),
        "Angles": np.full(2, -math.pi), "Gyroscope": np.full(3, -40.0),
        "Accelerometer": np.full(3, -200.0), "FSR": np.full(8, -5.0), "Battery": np.full(4, -1e4)}
-_HI = {"Position": robot.UPPER[TO_BODY] + POS_MARGIN, "Stiffness": np.ones(25),
+_HI = {"Position": robot.upper[TO_BODY] + POS_MARGIN, "Stiffness": np.ones(25),
        "Angles": np.full(2, math.pi), "Gyroscope": np.full(3, 40.0),
        "Accelerometer": np.full(3, 200.0), "FSR": np.full(8, 50.0), "Battery": np.full(4, 1e4)}
 FOOT_BITS = {"LFoot": 1 << protocol.CONTACT_BITS.index("LFoot"),
@@ -89,9 +89,9 @@ def parse_frame(obj, fsr_contact_kg: float) -> dict:
     for key, n in OTHER_SIZES.items():
         _items(obj, key, n, (float, int), "number")
     _items(obj, "RobotConfig", CONFIG_STRINGS, (str,), "string")
-    q, s = np.zeros(robot.N_JOINTS), np.zeros(robot.N_JOINTS)
+    q, s = np.zeros(robot.n_joints), np.zeros(robot.n_joints)
     q[TO_BODY], s[TO_BODY] = out["Position"], out["Stiffness"]
-    q[R_HYP], s[R_HYP] = q[robot.INDEX["LHipYawPitch"]], s[robot.INDEX["LHipYawPitch"]]
+    q[R_HYP], s[R_HYP] = q[robot.index["LHipYawPitch"]], s[robot.index["LHipYawPitch"]]
     fsr = out["FSR"]
     contacts = ((FOOT_BITS["LFoot"] if fsr[:4].sum() > fsr_contact_kg else 0)
                 | (FOOT_BITS["RFoot"] if fsr[4:].sum() > fsr_contact_kg else 0))

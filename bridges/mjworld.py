@@ -1,5 +1,5 @@
 """The MuJoCo NAO world (bridges.world.World on MuJoCo), compiled from the same URDF as PyBullet's
-(crawld/description/nao.urdf: masses, inertias, limits, the primitive collision shapes and knee
+(crawld/robots/nao/description/nao.urdf: masses, inertias, limits, the primitive collision shapes and knee
 pads) with a free base added, a plane, and one position servo per simulated joint.
 
 What the settings mean here (docs/gait.md, "Two engines"):
@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 
 from bridges.world import CONTACT_DISTANCE, GRAVITY, World, imu_velocity
-from crawld.robots.nao import joints as robot
+from crawld.robots import NAO as robot
 from crawld.config import Config
 
 SERVO_ERROR_RAD = 0.02  # full effort at this position error
@@ -53,7 +53,7 @@ class MjWorld(World):
         self.model = self.data = None
 
     def _spec(self) -> mujoco.MjSpec:
-        urdf = Path(robot.urdf_path()).read_text()
+        urdf = Path(robot.urdf).read_text()
         i = urdf.index('<link name="torso"')
         spec = mujoco.MjSpec.from_string(urdf[:i] + _FREE_BASE + urdf[i:])
         sim, opt = self.cfg.sim, spec.option
@@ -77,12 +77,12 @@ class MjWorld(World):
         floor.solref = solref
         floor.contype, floor.conaffinity = 0, 1
         names = {j.name for j in spec.joints}
-        self._sim = np.array([i for i, n in enumerate(robot.NAMES) if n in names])
+        self._sim = np.array([i for i, n in enumerate(robot.names) if n in names])
         for i in self._sim:
-            e = float(robot.EFFORT[i])
+            e = float(robot.effort[i])
             kp = e / SERVO_ERROR_RAD
             a = spec.add_actuator()
-            a.name, a.target = robot.NAMES[i], robot.NAMES[i]
+            a.name, a.target = robot.names[i], robot.names[i]
             a.trntype = mujoco.mjtTrn.mjTRN_JOINT
             a.set_to_position(kp=kp, kv=2 * SERVO_DAMPING_RATIO * math.sqrt(kp * ARMATURE))
             a.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
@@ -98,8 +98,8 @@ class MjWorld(World):
         self.link_names = [m.body(b).name for b in range(1, m.nbody)]  # torso first
         self._torso = b = 1
         assert mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "floor") == 0  # see _contacts
-        self._qadr = np.array([m.jnt_qposadr[m.joint(robot.NAMES[i]).id] for i in self._sim])
-        self._vadr = np.array([m.jnt_dofadr[m.joint(robot.NAMES[i]).id] for i in self._sim])
+        self._qadr = np.array([m.jnt_qposadr[m.joint(robot.names[i]).id] for i in self._sim])
+        self._vadr = np.array([m.jnt_dofadr[m.joint(robot.names[i]).id] for i in self._sim])
         # views into MjData (its arrays stay put): attribute lookups cost per period
         d = self.data
         self._qpos, self._qvel, self._ctrl = d.qpos, d.qvel, d.ctrl
@@ -107,9 +107,9 @@ class MjWorld(World):
         self._cvel, self._com = d.cvel[b], d.subtree_com[m.body_rootid[b]]
         self._geom_link = (m.geom_bodyid - 1).tolist()  # link index (link_names) of each geom
         # _joints gathers from [qpos, qvel, Body-order targets, 0]: the hands echo their target
-        hands = np.setdiff1d(np.arange(robot.N_JOINTS), self._sim)
-        goal, zero = m.nq + m.nv, m.nq + m.nv + robot.N_JOINTS
-        self._q_from, self._dq_from = np.empty((2, robot.N_JOINTS), dtype=int)
+        hands = np.setdiff1d(np.arange(robot.n_joints), self._sim)
+        goal, zero = m.nq + m.nv, m.nq + m.nv + robot.n_joints
+        self._q_from, self._dq_from = np.empty((2, robot.n_joints), dtype=int)
         self._q_from[self._sim], self._q_from[hands] = self._qadr, goal + hands
         self._dq_from[self._sim], self._dq_from[hands] = m.nq + self._vadr, zero
 

@@ -23,13 +23,13 @@ from bridges import naoqi_backends as nb
 from bridges.common import BridgeServer, Reconnect
 from bridges.shaper import Shaper
 from crawld.link import protocol
-from crawld.robots.nao import joints as robot
+from crawld.robots import NAO as robot
 from crawld.config import Config, NaoqiConfig
 from crawld.link.zsession import open_session
 
 log = logging.getLogger("crawld.bridge.naoqi")
 
-L_HYP, R_HYP = robot.INDEX["LHipYawPitch"], robot.INDEX["RHipYawPitch"]
+L_HYP, R_HYP = robot.index["LHipYawPitch"], robot.index["RHipYawPitch"]
 
 
 class Rate:
@@ -113,7 +113,7 @@ class NaoqiBridge:
         be.check()
         r = be.read()
         self.counters["reads"] += 1
-        dq = np.zeros(robot.N_JOINTS) if self._q_prev is None else (
+        dq = np.zeros(robot.n_joints) if self._q_prev is None else (
             (r.q - self._q_prev) / max(now - self._t_prev, 1e-3))
         self._q_prev, self._t_prev = r.q, now
         self.server.publish(protocol.Sensor(
@@ -128,7 +128,7 @@ class NaoqiBridge:
             be.send_stiffness(s)
             self.counters["stiffness_sends"] += 1
         if q is not None:
-            q = robot.clip_to_limits(q)
+            q = robot.clip(q)
             q[R_HYP] = q[L_HYP]
             limit = self.shaper.cmd.speed_limit
             be.send_positions(q, limit if limit is not None else self.n.fraction_max_speed)

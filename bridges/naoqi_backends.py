@@ -19,7 +19,7 @@ import numpy as np
 import qi
 
 from bridges.common import backoff_s  # noqa: F401  (nb.backoff_s)
-from crawld.robots.nao import joints as robot
+from crawld.robots import NAO as robot
 from crawld.config import NaoqiConfig
 
 log = logging.getLogger("crawld.bridge.naoqi")
@@ -28,10 +28,10 @@ DEV = "Device/SubDeviceList/"
 IMU_KEYS = [f"{DEV}InertialSensor/{k}{a}/Sensor/Value"
             for k in ("Angle", "Gyroscope", "Accelerometer") for a in "XYZ"]
 BATTERY_KEY = DEV + "Battery/Charge/Sensor/Value"
-POSITION_KEYS = [f"{DEV}{n}/Position/Sensor/Value" for n in robot.NAMES]
-HARDNESS_KEYS = [f"{DEV}{n}/Hardness/Actuator/Value" for n in robot.NAMES]
+POSITION_KEYS = [f"{DEV}{n}/Position/Sensor/Value" for n in robot.names]
+HARDNESS_KEYS = [f"{DEV}{n}/Hardness/Actuator/Value" for n in robot.names]
 # The DCM has no RHipYawPitch actuator: one motor drives both sides, through LHipYawPitch.
-DCM_JOINTS = [i for i, n in enumerate(robot.NAMES) if n != "RHipYawPitch"]
+DCM_JOINTS = [i for i, n in enumerate(robot.names) if n != "RHipYawPitch"]
 POSITION_ALIAS, HARDNESS_ALIAS = "crawld_position", "crawld_hardness"
 DCM_MIN_VERSION = (2, 8)  # NAOqi 2.8 (NAO V6) removed DCM set/setAlias
 
@@ -167,7 +167,7 @@ class Backend:
 
 class ALMotionBackend(Backend):
     name = "almotion"
-    NAMES = list(robot.NAMES)
+    NAMES = list(robot.names)
 
     def __init__(self, nao: Naoqi, cfg: NaoqiConfig):
         super().__init__(nao, cfg)
@@ -179,7 +179,7 @@ class ALMotionBackend(Backend):
         stiff = n.start("ALMotion", "getStiffnesses", self.NAMES)
         mem = self._memory(IMU_KEYS + [BATTERY_KEY])
         m = _vector(n.wait(mem), 10, "ALMemory.getListData(IMU, battery)")
-        k = robot.N_JOINTS
+        k = robot.n_joints
         return Reading(q=_vector(n.wait(angles), k, "ALMotion.getAngles"),
                        stiffness=_vector(n.wait(stiff), k, "ALMotion.getStiffnesses"),
                        imu=m[:9], battery=float(m[9]), robot_time=time.monotonic() - self.t0)
@@ -197,7 +197,7 @@ class DcmBackend(Backend):
 
     def __init__(self, nao: Naoqi, cfg: NaoqiConfig):
         super().__init__(nao, cfg)
-        names = [robot.NAMES[i] for i in DCM_JOINTS]
+        names = [robot.names[i] for i in DCM_JOINTS]
         nao.call("DCM", "createAlias", [POSITION_ALIAS, [f"{DEV}{j}/Position/Actuator/Value"
                                                          for j in names]])
         nao.call("DCM", "createAlias", [HARDNESS_ALIAS, [f"{DEV}{j}/Hardness/Actuator/Value"
@@ -212,7 +212,7 @@ class DcmBackend(Backend):
         asked = time.monotonic()  # the DCM read its clock after this: later targets, not earlier
         t = n.start("DCM", "getTime", 0)
         mem = self._memory(POSITION_KEYS + HARDNESS_KEYS + IMU_KEYS + [BATTERY_KEY])
-        k = robot.N_JOINTS
+        k = robot.n_joints
         m = _vector(n.wait(mem), 2 * k + 10, "ALMemory.getListData(joints, IMU, battery)")
         self._dcm_ms, self._read_at = int(n.wait(t)), asked
         self._q = m[:k]

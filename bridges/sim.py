@@ -216,7 +216,7 @@ def main(args, cfg: Config) -> int:
             args.gui = False
     world = make_world(engine, cfg, seed, gui=args.gui)
     if not args.lockstep:
-        from crawld.daemon.rt import realtime_setup
+        from crawld.rt import realtime_setup
 
         # The sim stands in for the robot's own real-time loop. Under load SCHED_OTHER left
         # 100-200 ms gaps in the sensor stream (past daemon.bridge_timeout_ms); set before the

@@ -12,7 +12,7 @@ import numpy as np
 import pybullet as p
 
 from bridges.world import CONTACT_DISTANCE, GRAVITY, World, crawl_posture_vector, imu_velocity
-from crawld.robots.nao import joints as robot
+from crawld.robots import NAO as robot
 from crawld.config import Config
 
 __all__ = ["SimWorld", "crawl_posture_vector"]
@@ -51,7 +51,7 @@ class SimWorld(World):
                                     enableConeFriction=0, physicsClientId=c)
         plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=c)
         self.plane = p.createMultiBody(0, plane, physicsClientId=c)
-        self.body = p.loadURDF(robot.urdf_path(),
+        self.body = p.loadURDF(robot.urdf,
                                flags=p.URDF_USE_INERTIA_FROM_FILE | p.URDF_USE_IMPLICIT_CYLINDER,
                                physicsClientId=c)
         self._index_joints()
@@ -75,8 +75,8 @@ class SimWorld(World):
             by_name[info[1].decode()] = j
             self.link_names.append(info[12].decode())
         # Body-order positions of the simulated joints and their PyBullet indices
-        self._sim = np.array([i for i, n in enumerate(robot.NAMES) if n in by_name])
-        self._bidx = [by_name[robot.NAMES[i]] for i in self._sim]
+        self._sim = np.array([i for i, n in enumerate(robot.names) if n in by_name])
+        self._bidx = [by_name[robot.names[i]] for i in self._sim]
         self._sim_list = self._sim.tolist()
         self._kp = [self.cfg.sim.kp] * len(self._bidx)
         self._kd = [self.cfg.sim.kd] * len(self._bidx)
@@ -131,7 +131,7 @@ class SimWorld(World):
 
     def _joints(self):
         states = p.getJointStates(self.body, self._bidx, physicsClientId=self._cid)
-        q, dq = self._goal.tolist(), [0.0] * robot.N_JOINTS  # the hands echo their target
+        q, dq = self._goal.tolist(), [0.0] * robot.n_joints  # the hands echo their target
         for i, s in zip(self._sim_list, states):
             q[i], dq[i] = s[0], s[1]
         return np.array(q), np.array(dq)

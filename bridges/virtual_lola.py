@@ -29,7 +29,7 @@ import numpy as np
 
 from bridges import lola_fuzz
 from bridges.lola_frames import FRAME_S, JOINTS
-from crawld.robots.nao import posture
+from crawld.robots import NAO as robot
 
 TAU_S = 0.05  # joint lag at full stiffness
 MOVING = 0.1  # rad/s: a joint faster than this, and the body is crawling (it turns, if asked)
@@ -71,10 +71,10 @@ class VirtualLola:
         self.fuzz_sent = 0  # malformed frames the socket took, all connections
         self.conn_valid = 0  # good frames sent on this connection
         self.conn_replies = 0
-        crawl = posture.crawl()
-        from crawld.robots.nao import joints as robot
+        crawl = robot.crawl()
+        from crawld.robots import NAO as robot
 
-        self.q = np.array([crawl[robot.INDEX[n]] for n in JOINTS])
+        self.q = np.array([crawl[robot.index[n]] for n in JOINTS])
         self.target, self.stiffness = self.q.copy(), np.zeros(len(JOINTS))
         self.record = open(record, "a", buffering=1) if record else None
         self.frame = 0

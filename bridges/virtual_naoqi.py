@@ -24,18 +24,18 @@ import numpy as np
 import qi
 
 from bridges.naoqi_backends import version_tuple
-from crawld.robots.nao import posture, joints as robot
+from crawld.robots import NAO as robot
 
 CYCLE_S = 0.01  # the DCM's 10 ms cycle
 V6_MEMORY_PERIOD_S = 0.5  # NAOqi 2.8: ALMemory Device/ keys refresh at 2 Hz
 DEV = "Device/SubDeviceList/"
-L_HYP, R_HYP = robot.INDEX["LHipYawPitch"], robot.INDEX["RHipYawPitch"]
+L_HYP, R_HYP = robot.index["LHipYawPitch"], robot.index["RHipYawPitch"]
 IMU_KEYS = [f"{k}{a}/Sensor/Value" for k in ("Angle", "Gyroscope", "Accelerometer") for a in "XYZ"]
 
 
 _PARTS = {"Arm": ("Shoulder", "Elbow", "Wrist", "Hand"), "Leg": ("Hip", "Knee", "Ankle")}
-CHAINS = {"Head": [n for n in robot.NAMES if n.startswith("Head")],
-          **{s + k: [n for n in robot.NAMES if n[0] == s and n[1:].startswith(_PARTS[k])]
+CHAINS = {"Head": [n for n in robot.names if n.startswith("Head")],
+          **{s + k: [n for n in robot.names if n[0] == s and n[1:].startswith(_PARTS[k])]
              for s in "LR" for k in ("Arm", "Leg")}}
 
 
@@ -44,11 +44,11 @@ def resolve(names) -> list[int]:
     out: list[int] = []
     for n in [names] if isinstance(names, str) else list(names):
         if n in ("Body", "JointActuators", "Joints"):
-            out.extend(range(robot.N_JOINTS))
+            out.extend(range(robot.n_joints))
         elif n in CHAINS:
-            out.extend(robot.INDEX[j] for j in CHAINS[n])
-        elif n in robot.INDEX:
-            out.append(robot.INDEX[n])
+            out.extend(robot.index[j] for j in CHAINS[n])
+        elif n in robot.index:
+            out.append(robot.index[n])
         else:
             raise RuntimeError(f"ALMotion: unknown joint or chain name {n!r}")
     return out
@@ -91,17 +91,17 @@ class Body:
     def __init__(self, physics: bool):
         self.lock = threading.Lock()
         self.world = None
-        self.q = posture.crawl()
-        self.stiffness = np.zeros(robot.N_JOINTS)
+        self.q = robot.crawl()
+        self.stiffness = np.zeros(robot.n_joints)
         if physics:
             from bridges.simworld import SimWorld
             from crawld.config import Config
 
             self.world = SimWorld(Config(), seed=0)
             self.q = self.world.sensors().q
-            self.stiffness = np.ones(robot.N_JOINTS)  # woken up in the crawl posture
+            self.stiffness = np.ones(robot.n_joints)  # woken up in the crawl posture
         self.target = self.q.copy()
-        self.speed = robot.VELOCITY * 0.1
+        self.speed = robot.velocity * 0.1
         self.imu = np.zeros(9)  # AngleX..Z, GyroscopeX..Z, AccelerometerX..Z
         self.imu[8] = -9.81
         self.battery = 0.9
@@ -110,9 +110,9 @@ class Body:
 
     def set_targets(self, idx: list[int], q: np.ndarray, fraction: float) -> None:
         with self.lock:
-            self.target[idx] = np.clip(q, robot.LOWER[idx], robot.UPPER[idx])
+            self.target[idx] = np.clip(q, robot.lower[idx], robot.upper[idx])
             self.target[R_HYP] = self.target[L_HYP]  # one motor for both HipYawPitch
-            self.speed[idx] = robot.VELOCITY[idx] * fraction
+            self.speed[idx] = robot.velocity[idx] * fraction
 
     def set_stiffness(self, idx: list[int], s: np.ndarray) -> None:
         with self.lock:
@@ -127,7 +127,7 @@ class Body:
                 self.schedule = [e for e in self.schedule if e[0] > now_ms]
                 for _, kind, j, v in sorted(due):
                     if kind == "pos":
-                        self.target[j], self.speed[j] = v, robot.VELOCITY[j]
+                        self.target[j], self.speed[j] = v, robot.velocity[j]
                     else:
                         self.stiffness[j] = min(1.0, max(0.0, v))
                 self.target[R_HYP] = self.target[L_HYP]
@@ -160,8 +160,8 @@ def memory_value(snap: dict, key: str, version: str):
     if not key.startswith(DEV):
         raise KeyError(key)
     dev, _, rest = key[len(DEV):].partition("/")
-    if dev in robot.INDEX:
-        j = robot.INDEX[dev]
+    if dev in robot.index:
+        j = robot.index[dev]
         values = {"Position/Sensor/Value": snap["q"][j],
                   "Position/Actuator/Value": snap["target"][j],
                   "Hardness/Actuator/Value": snap["stiffness"][j],
@@ -218,7 +218,7 @@ class ALMotion:
         idx = resolve(names)
         s = spread(stiffnesses, len(idx), "setStiffnesses")
         self.body.set_stiffness(idx, s)
-        self.nao.rec.add("setStiffnesses", names=[robot.NAMES[i] for i in idx], values=s.tolist())
+        self.nao.rec.add("setStiffnesses", names=[robot.names[i] for i in idx], values=s.tolist())
 
     @qi.bind(qi.List(qi.Float), [qi.Dynamic])
     def getStiffnesses(self, names):
@@ -231,7 +231,7 @@ class ALMotion:
         idx = resolve(names)
         q = spread(angles, len(idx), "setAngles")
         self.body.set_targets(idx, q, fractionMaxSpeed)
-        self.nao.rec.add("setAngles", names=[robot.NAMES[i] for i in idx], angles=q.tolist(),
+        self.nao.rec.add("setAngles", names=[robot.names[i] for i in idx], angles=q.tolist(),
                          fraction=fractionMaxSpeed)
 
     @qi.bind(qi.List(qi.Float), [qi.Dynamic, qi.Bool])
@@ -241,16 +241,16 @@ class ALMotion:
 
     @qi.bind(qi.List(qi.String), [qi.String])
     def getBodyNames(self, name):
-        return [robot.NAMES[i] for i in resolve(name)]
+        return [robot.names[i] for i in resolve(name)]
 
     @qi.bind(qi.Void, [])
     def wakeUp(self):
-        self.body.set_stiffness(list(range(robot.N_JOINTS)), np.ones(robot.N_JOINTS))
+        self.body.set_stiffness(list(range(robot.n_joints)), np.ones(robot.n_joints))
         self.nao.rec.add("wakeUp")
 
     @qi.bind(qi.Void, [])
     def rest(self):
-        self.body.set_stiffness(list(range(robot.N_JOINTS)), np.zeros(robot.N_JOINTS))
+        self.body.set_stiffness(list(range(robot.n_joints)), np.zeros(robot.n_joints))
         self.nao.rec.add("rest")
 
     @qi.bind(qi.Void, [qi.Bool])
@@ -305,9 +305,9 @@ class DCM:
         parsed = []
         for k in keys:
             dev, _, rest = k.removeprefix(DEV).partition("/")
-            if not k.startswith(DEV) or dev not in robot.INDEX or rest not in self.KINDS:
+            if not k.startswith(DEV) or dev not in robot.index or rest not in self.KINDS:
                 raise RuntimeError(f"DCM createAlias: {k!r} is not a joint actuator key")
-            parsed.append((self.KINDS[rest], robot.INDEX[dev]))
+            parsed.append((self.KINDS[rest], robot.index[dev]))
         self.aliases[name] = parsed
         self.nao.rec.add("createAlias", name=name, keys=keys)
         return params
@@ -395,71 +395,6 @@ def serve(listen: str, version: str, physics: bool = False):
         session.registerService(cls.__name__, cls(nao))
     threading.Thread(target=nao.run, name="virtual-nao-model", daemon=True).start()
     return session, nao
-
-
-class Inspector:
-    """A qi client of a running virtual NAOqi: what it received (CrawldVirtual) and its state."""
-
-    def __init__(self, url: str):
-        qi.logging.setFilters("-qi.path.sdklayout")
-        self.session = qi.Session()
-        self.session.connect(url)
-        self._svc = self.session.service("CrawldVirtual")
-
-    def log(self, since: int = 0) -> list:
-        """[[seq, monotonic s, method, {arguments}], ...] after seq `since`."""
-        return json.loads(self._svc.log(since))
-
-    def calls(self, method: str, since: int = 0) -> list:
-        return [e for e in self.log(since) if e[2] == method]
-
-    def state(self) -> dict:
-        return json.loads(self._svc.state())
-
-    def close(self) -> None:
-        self.session.close()
-
-
-class Process:
-    """A virtual NAOqi in its own process, restartable on the same port (tests, demos)."""
-
-    def __init__(self, port: int, version: str = "2.1.4.13", physics: bool = False):
-        self.port, self.version, self.physics = port, version, physics
-        self.url = f"tcp://127.0.0.1:{port}"
-        self.p = None
-        self.lines: list[str] = []
-
-    def start(self, timeout: float = 20.0) -> "Process":
-        import subprocess
-        import sys
-
-        args = [sys.executable, "-m", "bridges.virtual_naoqi", "--listen", self.url,
-                "--naoqi", self.version] + (["--physics"] if self.physics else [])
-        self.p = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                  text=True, start_new_session=True)
-        ready = threading.Event()
-
-        def read(out=self.p.stdout):
-            for line in out:
-                self.lines.append(line)
-                if "ready on" in line:
-                    ready.set()
-
-        threading.Thread(target=read, daemon=True).start()
-        if not ready.wait(timeout):
-            self.stop()
-            raise RuntimeError(f"virtual NAOqi did not start: {''.join(self.lines)[-2000:]}")
-        return self
-
-    def stop(self, sig=signal.SIGTERM, timeout: float = 10.0):
-        if self.p is not None and self.p.poll() is None:
-            self.p.send_signal(sig)
-            try:
-                self.p.wait(timeout)
-            except Exception:
-                self.p.kill()
-                self.p.wait()
-        return None if self.p is None else self.p.returncode
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -15,8 +15,8 @@ import math
 
 import numpy as np
 
-from crawld.robots.nao import kinematics as kin
-from crawld.robots.nao import posture, joints as robot
+from crawld.core.rotations import rotation_vector3
+from crawld.robots import NAO as robot
 from crawld.config import Config
 from crawld.link.protocol import CONTACT_BITS, Sensor
 
@@ -27,12 +27,12 @@ IMU_OFFSET = np.array([-0.008, 0.00606, 0.027])
 # URDF link → contact region (CONTACT_BITS): lower arm = hand, thigh/shin = knee, ...
 _REGION = {"ForeArm": "Hand", "wrist": "Hand", "Elbow": "Hand", "Thigh": "Knee", "Tibia": "Knee",
            "ankle": "Foot", "AnklePitch": "Foot", "Neck": "Head", "Head": "Head"}
-L_HYP, R_HYP = robot.INDEX["LHipYawPitch"], robot.INDEX["RHipYawPitch"]
+L_HYP, R_HYP = robot.index["LHipYawPitch"], robot.index["RHipYawPitch"]
 
 
 def crawl_posture_vector() -> np.ndarray:
     """The crawl posture the robot is spawned and reset in: the one the CPG oscillates around."""
-    return posture.crawl()
+    return robot.crawl()
 
 
 def contact_bit(link: str) -> int:
@@ -45,8 +45,8 @@ def contact_bit(link: str) -> int:
 
 def check_vector(name: str, v, lo: float | None = None, hi: float | None = None) -> np.ndarray:
     a = np.asarray(v, dtype=float)
-    if a.shape != (robot.N_JOINTS,):
-        raise ValueError(f"{name}: expected {robot.N_JOINTS} values in Body order, "
+    if a.shape != (robot.n_joints,):
+        raise ValueError(f"{name}: expected {robot.n_joints} values in Body order, "
                          f"got shape {a.shape}")
     values = a.tolist()  # 26 floats: plain Python is cheaper than numpy reductions
     if not all(map(math.isfinite, values)):
@@ -63,27 +63,6 @@ def _normals(rng: np.random.Generator):
         yield from rng.standard_normal(768).tolist()
 
 
-def spawn_pose(q0: np.ndarray) -> tuple[float, float]:
-    """(height, pitch) of the torso frame that puts fists and knee pads just on the plane, the
-    torso pitched so that both pairs touch together."""
-    f = kin.joint_frames(q0)
-    knee = [f[s + "KneePitch"][:3, 3] for s in "LR"]  # knee-pad sphere centres, r 0.03
-    fist = [(f[s + "WristYaw"] @ np.array([kin.HandOffsetX, 0, -kin.HandOffsetZ, 1]))[:3]
-            for s in "LR"]
-
-    def heights(pitch: float) -> tuple[float, float]:
-        r = kin.rot_y(pitch)
-        return (min((r @ x)[2] for x in fist) - 0.022, min((r @ x)[2] for x in knee) - 0.03)
-
-    lo, hi = 0.0, math.pi / 2  # fists above the knees when upright, below when prone
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        fz, kz = heights(mid)
-        lo, hi = (mid, hi) if fz > kz else (lo, mid)
-    pitch = 0.5 * (lo + hi)
-    return -min(heights(pitch)) + 0.002, pitch
-
-
 def imu_velocity(pos, r, com, v, w) -> tuple[float, float, float]:
     """World velocity of the accelerometer from the velocity v of point com and the rate w
     (three floats each; r the torso rotation matrix). Plain floats, as this runs every control
@@ -95,7 +74,7 @@ def imu_velocity(pos, r, com, v, w) -> tuple[float, float, float]:
 
 
 class World:
-    """A simulated NAO. Joint vectors are Body order (robot.NAMES), 26 values; the hands are
+    """A simulated NAO. Joint vectors are Body order (robot.names), 26 values; the hands are
     fixed fists in the model (their value is accepted and echoed, never simulated).
 
     An engine implements: _build() (a fresh world with the robot loaded; sets self._sim, the
@@ -135,17 +114,17 @@ class World:
         self._gyro = (0.0, 0.0, 0.0)
         self._gyro_noise = _normals(np.random.default_rng([self.seed, 1]))  # its own stream
         self._gyro_bias = math.radians(sim.gyro_bias_dps)  # the same on each axis
-        self._stiffness = np.ones(robot.N_JOINTS)
+        self._stiffness = np.ones(robot.n_joints)
         self._stiffness_in = b""  # none accepted yet: the new world gets its motor force
         self._limit_key = None
         crawl = crawl_posture_vector()
-        jitter = np.random.default_rng(self.seed).uniform(-1, 1, robot.N_JOINTS)
-        q0 = robot.clip_to_limits(crawl + sim.spawn_jitter * jitter)
+        jitter = np.random.default_rng(self.seed).uniform(-1, 1, robot.n_joints)
+        q0 = robot.clip(crawl + sim.spawn_jitter * jitter)
         q0[R_HYP] = q0[L_HYP]
-        self._place(*spawn_pose(q0), q0)
+        self._place(*robot.extra["spawn_pose"](q0), q0)
         self._state = self._base_state()
         self._ref = q0.copy()
-        self.apply(crawl, np.ones(robot.N_JOINTS))
+        self.apply(crawl, np.ones(robot.n_joints))
         self.step(sim.settle_s)
         self.steps = 0
 
@@ -160,10 +139,10 @@ class World:
     def apply(self, q_target, stiffness, speed_limit: float | None = None) -> None:
         """Position targets (clipped to NAO's limits) with motor force = effort × stiffness;
         stiffness 0 leaves the joint limp. The motors are driven from the next step() on."""
-        q = robot.clip_to_limits(check_vector("q_target", q_target))
+        q = robot.clip(check_vector("q_target", q_target))
         s = np.asarray(stiffness, dtype=float)
         # the stiffness seldom changes: bit for bit the last one accepted, it is valid and sent
-        changed = s.shape != (robot.N_JOINTS,) or s.tobytes() != self._stiffness_in
+        changed = s.shape != (robot.n_joints,) or s.tobytes() != self._stiffness_in
         if changed:
             s = check_vector("stiffness", s, 0.0, 1.0)
         if speed_limit is not None and not (0 < speed_limit <= 1 and math.isfinite(speed_limit)):
@@ -185,14 +164,14 @@ class World:
         if not self._dirty and np.array_equal(self._ref, self._goal):
             return
         if self._limit_key != (self._speed, seconds):  # the same every period: computed once
-            limit = self._speed * robot.VELOCITY * seconds
+            limit = self._speed * robot.velocity * seconds
             self._limit, self._limit_key = (-limit, limit), (self._speed, seconds)
         lo, hi = self._limit
         self._ref = self._ref + np.minimum(np.maximum(self._goal - self._ref, lo), hi)  # clip
         self._dirty = False
         sim, force = self._sim, None
         if self._force is None:
-            force = self._force = robot.EFFORT[sim] * self._stiffness[sim]
+            force = self._force = robot.effort[sim] * self._stiffness[sim]
         self._motors(self._ref[sim], force)
 
     def push(self, force_xyz, duration: float) -> None:
@@ -229,7 +208,7 @@ class World:
         # gyroscope: the mean body rate over the steps (a real gyro is band-limited: sampling
         # the instantaneous rate would alias the impacts), plus bias and white noise
         noise, bias = math.radians(self.cfg.sim.gyro_noise_dps), self._gyro_bias
-        rx, ry, rz = kin.rotation_vector3(r0.T @ r)
+        rx, ry, rz = rotation_vector3(r0.T @ r)
         e = self._gyro_noise
         self._gyro = (rx / t + bias + noise * next(e), ry / t + bias + noise * next(e),
                       rz / t + bias + noise * next(e))

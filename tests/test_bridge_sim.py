@@ -9,7 +9,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from crawld.robots.nao import posture, joints as robot
+from crawld.robots import NAO as robot
 from crawld.link import protocol
 from crawld.link.zsession import open_session
 
@@ -26,7 +26,7 @@ class Peer:
         self.s = open_session([], [ep])
         self.samples: list[protocol.Sensor] = []
         self.sub = self.s.declare_subscriber(KEYS["sensors"], lambda smp: self.samples.append(
-            protocol.decode_sensor(smp.payload.to_bytes())))
+            protocol.decode_sensor(smp.payload.to_bytes(), robot.n_joints)))
         self.pub = self.s.declare_publisher(KEYS["command"])
         self.seq = 0
 
@@ -34,7 +34,7 @@ class Peer:
         self.seq += 1
         self.pub.put(protocol.encode_command(protocol.Command(
             seq=self.seq, stamp_ns=0, ack=self.samples[-1].seq if self.samples else 0,
-            q=np.asarray(q, float), stiffness=np.full(robot.N_JOINTS, stiffness))))
+            q=np.asarray(q, float), stiffness=np.full(robot.n_joints, stiffness))))
 
     def query(self, key, payload=None):
         replies = list(self.s.get(key, payload=payload, timeout=5.0))
@@ -61,8 +61,8 @@ def bridge(procs, request):
 
 def test_commands_move_the_joints_and_sensors_report_them(bridge):
     p, peer = bridge
-    q = posture.crawl().copy()
-    i = robot.INDEX["HeadYaw"]
+    q = robot.crawl().copy()
+    i = robot.index["HeadYaw"]
     q[i] = 0.5
     wait_for(lambda: (peer.command(q), abs(peer.samples[-1].q[i] - 0.5) < 0.05)[1],
              timeout=20, what="HeadYaw at 0.5")
@@ -76,7 +76,7 @@ def test_commands_move_the_joints_and_sensors_report_them(bridge):
 
 @settings(max_examples=10_000, deadline=None, suppress_health_check=list(HealthCheck),
           database=None)
-@given(st.binary(max_size=protocol.COMMAND_SIZE + 8))
+@given(st.binary(max_size=protocol.command_size(robot.n_joints) + 8))
 def _fuzz(peer, raw):
     peer.pub.put(raw)
 
@@ -85,13 +85,13 @@ def test_garbage_commands_are_counted_and_move_nothing(bridge):
     p, peer = bridge
     q0 = peer.samples[-1].q.copy()
     bad = [b"", b"CRW", protocol.encode_command(protocol.Command(
-        seq=1, stamp_ns=0, ack=0, q=np.zeros(robot.N_JOINTS),
-        stiffness=np.ones(robot.N_JOINTS)))[:-1]]
-    c = protocol.Command(seq=2, stamp_ns=0, ack=0, q=np.full(robot.N_JOINTS, np.nan),
-                         stiffness=np.ones(robot.N_JOINTS))
+        seq=1, stamp_ns=0, ack=0, q=np.zeros(robot.n_joints),
+        stiffness=np.ones(robot.n_joints)))[:-1]]
+    c = protocol.Command(seq=2, stamp_ns=0, ack=0, q=np.full(robot.n_joints, np.nan),
+                         stiffness=np.ones(robot.n_joints))
     bad.append(protocol.encode_command(c))
     wrong_version = bytearray(protocol.encode_command(protocol.Command(
-        seq=3, stamp_ns=0, ack=0, q=np.zeros(robot.N_JOINTS), stiffness=np.ones(robot.N_JOINTS))))
+        seq=3, stamp_ns=0, ack=0, q=np.zeros(robot.n_joints), stiffness=np.ones(robot.n_joints))))
     wrong_version[3] = 99
     bad.append(bytes(wrong_version))
     for raw in bad:
@@ -108,13 +108,13 @@ def test_garbage_commands_are_counted_and_move_nothing(bridge):
 def test_watchdog_holds_then_relaxes_when_commands_stop(bridge):
     _, peer = bridge
     for _ in range(20):
-        peer.command(posture.crawl())
+        peer.command(robot.crawl())
     states = []
     wait_for(lambda: (states.append(peer.query(KEYS["status"])[1]["watchdog"]),
                       states[-1] == "relaxed")[1], timeout=20, every=0.05, what="relaxed")
     assert "hold" in states and states.index("hold") < len(states) - 1
     wait_for(lambda: np.all(peer.samples[-1].stiffness < 1e-6), timeout=5, what="stiffness 0")
-    peer.command(posture.crawl())
+    peer.command(robot.crawl())
     wait_for(lambda: peer.query(KEYS["status"])[1]["watchdog"] == "ok", what="ok again")
 
 

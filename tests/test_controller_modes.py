@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from crawld.robots.nao import posture, joints as robot
+from crawld.robots import NAO as robot
 from crawld.core import safety
 from crawld.daemon.commands import CommandError
 from crawld.config import Config
@@ -17,8 +17,8 @@ DT = 0.01
 
 def sample(q=None, roll=0.0, pitch=0.5, stiffness=1.0, contacts=0b1111, gyro=(0.0, 0.0, 0.0)
            ) -> Sensor:
-    q = posture.crawl() if q is None else q
-    n = robot.N_JOINTS
+    q = robot.crawl() if q is None else q
+    n = robot.n_joints
     return Sensor(seq=1, stamp_ns=0, sim_time=0.0, ack=0, q=np.array(q, float), dq=np.zeros(n),
                   stiffness=np.full(n, stiffness), imu_angle=np.array([roll, pitch, 0.0]),
                   gyro=np.array(gyro, float), acc=np.array([0, 0, 9.81]), contacts=contacts)
@@ -47,23 +47,23 @@ def crawling(cfg=None) -> tuple[Controller, Sensor]:
 
 def test_idle_holds_the_measured_joints_and_stiffness():
     c = Controller(Config())
-    q0 = posture.crawl() + 0.05
+    q0 = robot.crawl() + 0.05
     q, st = c.update(sample(q0, stiffness=0.0), DT)
     assert c.mode == "idle"
-    np.testing.assert_allclose(q, robot.clip_to_limits(q0))
+    np.testing.assert_allclose(q, robot.clip(q0))
     assert np.all(st == 0.0)
 
 
 def test_start_interpolates_to_the_crawl_posture_then_crawls():
     c = Controller(Config())
-    q_belly = posture.crawl().copy()
-    q_belly[robot.INDEX["LHipPitch"]] += 0.4
+    q_belly = robot.crawl().copy()
+    q_belly[robot.index["LHipPitch"]] += 0.4
     c.update(sample(q_belly, stiffness=0.0), DT)
     c.command("mode", "start")
     assert c.mode == "posture"
     qs, _ = run(c, 1.0)
-    hp = qs[:, robot.INDEX["LHipPitch"]]
-    assert hp[0] > hp[-1] > posture.crawl()[robot.INDEX["LHipPitch"]]  # on its way, not jumped
+    hp = qs[:, robot.index["LHipPitch"]]
+    assert hp[0] > hp[-1] > robot.crawl()[robot.index["LHipPitch"]]  # on its way, not jumped
     run(c, c.cfg.daemon.posture_s + c.cfg.imu.calibrate_s)
     assert c.mode == "crawling"
 
@@ -71,8 +71,8 @@ def test_start_interpolates_to_the_crawl_posture_then_crawls():
 def test_the_reached_posture_is_held_until_the_gyro_bias_is_learned_then_the_crawl_starts():
     c = Controller(Config())
     bias = np.array([0.004, -0.003, 0.006])  # rad/s
-    q_off = posture.crawl().copy()
-    q_off[robot.INDEX["RShoulderPitch"]] -= 0.3
+    q_off = robot.crawl().copy()
+    q_off[robot.index["RShoulderPitch"]] -= 0.3
     c.update(sample(q_off, gyro=bias), DT)
     c.command("mode", "start")
     # while the posture plays the torso turns for real: nothing of that is taken for bias
@@ -90,9 +90,9 @@ def test_crawling_oscillates_the_main_joints_around_the_posture():
     c, s = crawling()
     qs, _ = run(c, 10.0, s)
     for j in ("LShoulderPitch", "RHipPitch"):
-        i = robot.INDEX[j]
+        i = robot.index[j]
         assert np.ptp(qs[-300:, i]) > 0.1, j
-        assert abs(np.mean(qs[-300:, i]) - posture.crawl()[i]) < 0.1
+        assert abs(np.mean(qs[-300:, i]) - robot.crawl()[i]) < 0.1
 
 
 @pytest.mark.parametrize("field, before, after", [("speed", 0.5, 2.0), ("turn", -1.0, 1.0),
@@ -105,9 +105,9 @@ def test_steps_in_commands_never_move_a_target_more_than_the_slew_limit(field, b
     qs2, _ = run(c, 5.0, s)
     qs = np.vstack([qs1, qs2])
     step = np.abs(np.diff(qs, axis=0))
-    limit = safety.slew_step(DT, c.cfg.safety.slew_scale)
+    limit = safety.slew_step(robot, DT, c.cfg.safety.slew_scale)
     assert np.all(step <= limit + 1e-12)
-    assert np.all(qs >= robot.LOWER) and np.all(qs <= robot.UPPER)
+    assert np.all(qs >= robot.lower) and np.all(qs <= robot.upper)
 
 
 def test_speed_and_turn_are_ramped_not_stepped():
@@ -156,12 +156,12 @@ def test_bridge_loss_faults_and_start_is_refused_until_samples_return():
 
 def test_idle_follows_a_limp_robot_moved_by_hand_but_holds_a_stiff_one():
     c = Controller(Config())
-    q0 = posture.crawl()
+    q0 = robot.crawl()
     c.update(sample(q0, stiffness=0.0), DT)
     moved = q0.copy()
-    moved[robot.INDEX["LShoulderPitch"]] += 0.3
+    moved[robot.index["LShoulderPitch"]] += 0.3
     q, _ = c.update(sample(moved, stiffness=0.0), DT)
-    assert q[robot.INDEX["LShoulderPitch"]] > q0[robot.INDEX["LShoulderPitch"]] + 0.05
+    assert q[robot.index["LShoulderPitch"]] > q0[robot.index["LShoulderPitch"]] + 0.05
     c2 = Controller(Config())
     c2.update(sample(q0, stiffness=1.0), DT)
     q, _ = c2.update(sample(moved, stiffness=1.0), DT)

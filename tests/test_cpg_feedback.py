@@ -11,7 +11,7 @@ import pytest
 from crawld.core import phase
 from crawld.config import CpgConfig, FeedbackConfig
 from crawld.core.cpg import Cpg, record
-from crawld.robots.nao.joints import LIMBS
+from crawld.core.gaits import LIMBS
 
 PI = math.pi
 LARM, RARM = LIMBS.index("LArm"), LIMBS.index("RArm")

@@ -11,7 +11,7 @@ import pytest
 from crawld.core import gaits, phase
 from crawld.config import CpgConfig, FeedbackConfig
 from crawld.core.cpg import Cpg, record
-from crawld.robots.nao.joints import LIMBS
+from crawld.core.gaits import LIMBS
 
 # The network is specified at the paper-range reference cadence (0.6 Hz stance, 1.2 Hz swing);
 # the robot's tuned default cadence is checked by the gait tests.

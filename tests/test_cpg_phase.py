@@ -1,4 +1,4 @@
-"""crawld.phase on signals with known timing: swing onsets, period, duty factor, lags."""
+"""crawld.core.phase on signals with known timing: swing onsets, period, duty factor, lags."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Closed-form NAO chain (crawld.kinematics) against the published offsets and PyBullet's URDF."""
+"""Closed-form NAO chain (crawld.robots.nao.kinematics) against the published offsets and PyBullet's URDF."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pybullet as p
 import pytest
 
 from crawld.robots.nao import kinematics as kin
-from crawld.robots.nao import joints as robot
+from crawld.robots import NAO as robot
 
 FK_POINTS = ("Head", "LShoulder", "LElbow", "LWrist", "LHip", "LKnee", "LAnkle",
              "RShoulder", "RElbow", "RWrist", "RHip", "RKnee", "RAnkle")
@@ -23,7 +23,7 @@ def _pose(pos, orn) -> np.ndarray:
 @pytest.fixture(scope="module")
 def bullet():
     cid = p.connect(p.DIRECT)
-    body = p.loadURDF(robot.urdf_path(), [0.3, -0.2, 0.5], p.getQuaternionFromEuler((0.2, -0.4, 1.0)),
+    body = p.loadURDF(robot.urdf, [0.3, -0.2, 0.5], p.getQuaternionFromEuler((0.2, -0.4, 1.0)),
                       flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
     yield cid, body
     p.disconnect(cid)
@@ -34,7 +34,7 @@ def _bullet_frames(cid, body, q) -> dict[str, np.ndarray]:
     n = p.getNumJoints(body, physicsClientId=cid)
     names = [p.getJointInfo(body, j, physicsClientId=cid)[1].decode() for j in range(n)]
     for j, name in enumerate(names):
-        p.resetJointState(body, j, float(q[robot.INDEX[name]]), physicsClientId=cid)
+        p.resetJointState(body, j, float(q[robot.index[name]]), physicsClientId=cid)
     com, orn = p.getBasePositionAndOrientation(body, physicsClientId=cid)
     info = p.getDynamicsInfo(body, -1, physicsClientId=cid)
     torso = _pose(*p.multiplyTransforms(com, orn, *p.invertTransform(info[3], info[4])))
@@ -46,7 +46,7 @@ def _bullet_frames(cid, body, q) -> dict[str, np.ndarray]:
 def test_joint_frames_match_pybullet_within_1mm_for_20_random_configurations(bullet):
     rng = np.random.default_rng(3)
     for _ in range(20):
-        q = rng.uniform(robot.LOWER, robot.UPPER)
+        q = rng.uniform(robot.lower, robot.upper)
         ours = kin.joint_frames(q)
         theirs = _bullet_frames(*bullet, q)
         for point in FK_POINTS:
@@ -58,7 +58,7 @@ def test_joint_frames_match_pybullet_within_1mm_for_20_random_configurations(bul
 
 
 def test_standing_zero_posture_puts_joints_at_the_published_link_offsets():
-    pts = kin.points(np.zeros(robot.N_JOINTS))
+    pts = kin.points(np.zeros(robot.n_joints))
     mm = {k: np.round(v * 1000, 2) for k, v in pts.items()}
     assert mm["Head"].tolist() == [0, 0, 126.5]
     assert mm["LShoulder"].tolist() == [0, 98, 100]
@@ -73,17 +73,17 @@ def test_standing_zero_posture_puts_joints_at_the_published_link_offsets():
 
 
 def test_positive_shoulder_pitch_lowers_the_arm_and_positive_knee_pitch_folds_the_shin_back():
-    q = np.zeros(robot.N_JOINTS)
-    q[robot.INDEX["LShoulderPitch"]] = np.pi / 2
-    q[robot.INDEX["LKneePitch"]] = np.pi / 2
+    q = np.zeros(robot.n_joints)
+    q[robot.index["LShoulderPitch"]] = np.pi / 2
+    q[robot.index["LKneePitch"]] = np.pi / 2
     pts = kin.points(q)
     assert pts["LElbow"][2] == pytest.approx(0.100 - 0.105)  # straight down from the shoulder
     assert pts["LAnkle"][0] == pytest.approx(-0.1029)  # shin points backward
 
 
 def test_hip_yaw_pitch_turns_each_leg_about_its_mirrored_45_degree_axis():
-    q = np.zeros(robot.N_JOINTS)
-    q[robot.INDEX["LHipYawPitch"]] = q[robot.INDEX["RHipYawPitch"]] = -0.6
+    q = np.zeros(robot.n_joints)
+    q[robot.index["LHipYawPitch"]] = q[robot.index["RHipYawPitch"]] = -0.6
     f = kin.joint_frames(q)
     s = np.sqrt(0.5)
     for side, axis in (("L", np.array([0, s, -s])), ("R", np.array([0, s, s]))):

@@ -5,7 +5,8 @@ from __future__ import annotations
 import pybullet as p
 import pytest
 
-from crawld.robots.nao import joints as robot, urdfgen
+from crawld.robots import NAO as robot
+from crawld.robots.nao import joints, urdfgen
 
 # Published H25 V5 link masses (nao-h25.md), kg — typed independently of the generator.
 PUBLISHED_MASS = {
@@ -18,7 +19,7 @@ PUBLISHED_MASS = {
 @pytest.fixture(scope="module")
 def nao():
     cid = p.connect(p.DIRECT)
-    body = p.loadURDF(robot.urdf_path(), flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
+    body = p.loadURDF(robot.urdf, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
     joints = [p.getJointInfo(body, j, physicsClientId=cid)
               for j in range(p.getNumJoints(body, physicsClientId=cid))]
     masses = {"torso": p.getDynamicsInfo(body, -1, physicsClientId=cid)[0]}
@@ -29,29 +30,29 @@ def nao():
 
 
 def test_committed_urdf_is_what_the_generator_writes():
-    with open(robot.urdf_path()) as f:
+    with open(robot.urdf) as f:
         assert f.read() == urdfgen.urdf(), "run `python -m crawld.robots.nao.urdfgen` and commit the result"
 
 
 def test_urdf_has_the_24_main_joints_in_body_order_and_fixed_hands(nao):
-    joints, _ = nao
-    names = [j[1].decode() for j in joints]
-    main = [n for n in robot.NAMES if n not in ("LHand", "RHand")]
+    infos, _ = nao
+    names = [j[1].decode() for j in infos]
+    main = [n for n in robot.names if n not in ("LHand", "RHand")]
     assert sorted(names) == sorted(main)
-    assert all(j[2] == p.JOINT_REVOLUTE for j in joints)
+    assert all(j[2] == p.JOINT_REVOLUTE for j in infos)
 
 
 def test_every_joint_limit_velocity_and_effort_equals_the_robot_table(nao):
-    joints, _ = nao
-    for j in joints:
-        ref = robot.JOINTS[robot.INDEX[j[1].decode()]]
+    infos, _ = nao
+    for j in infos:
+        ref = joints.JOINTS[joints.INDEX[j[1].decode()]]
         assert (j[8], j[9], j[11], j[10]) == (ref.lower, ref.upper, ref.velocity, ref.effort), ref.name
 
 
 def test_total_mass_is_within_one_percent_of_the_published_5_305_kg(nao):
     _, masses = nao
     total = sum(masses.values())
-    assert abs(total - robot.TOTAL_MASS_KG) / robot.TOTAL_MASS_KG < 0.01
+    assert abs(total - robot.mass_kg) / robot.mass_kg < 0.01
     assert total == pytest.approx(5.30535, abs=1e-6)
 
 

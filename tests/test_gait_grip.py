@@ -1,4 +1,4 @@
-"""Knee lift on demand (crawld.grip): the IMU's pitch range per gait cycle tells a floor that
+"""Knee lift on demand (crawld.core.grip): the IMU's pitch range per gait cycle tells a floor that
 grips the swinging knee, and only there is the lift switched in."""
 
 import pytest

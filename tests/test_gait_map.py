@@ -11,17 +11,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from crawld.core import extended, turning
-from crawld.robots.nao import posture, joints as robot
+from crawld.robots import NAO as robot
 from crawld.config import ExtendedConfig, TurnConfig
 
-P = posture.crawl()
+P = robot.crawl()
 EXT = ExtendedConfig()
-I = robot.INDEX
+I = robot.index
 OMEGA = 2.4 * math.pi
 
 
 def targets(x, y, **kw):
-    return extended.joint_targets(np.asarray(x, float), np.asarray(y, float), P, EXT, OMEGA, **kw)
+    return extended.joint_targets(robot, np.asarray(x, float), np.asarray(y, float), P, EXT, OMEGA, **kw)
 
 
 def on_cycle(theta: float) -> tuple[np.ndarray, np.ndarray]:
@@ -55,8 +55,8 @@ def test_elbows_bend_inward_on_both_sides():
 
 def test_hip_roll_follows_the_hip_pitch_cell_outward_when_the_knee_is_forward():
     cfg = EXT.model_copy(update={"hip_roll_phase": "x"})
-    fwd = extended.joint_targets(np.ones(4), np.zeros(4), P, cfg, OMEGA)
-    back = extended.joint_targets(-np.ones(4), np.zeros(4), P, cfg, OMEGA)
+    fwd = extended.joint_targets(robot, np.ones(4), np.zeros(4), P, cfg, OMEGA)
+    back = extended.joint_targets(robot, -np.ones(4), np.zeros(4), P, cfg, OMEGA)
     # outward = + on the left, − on the right (mirror)
     assert fwd[I["LHipRoll"]] > P[I["LHipRoll"]] > back[I["LHipRoll"]]
     assert fwd[I["RHipRoll"]] < P[I["RHipRoll"]] < back[I["RHipRoll"]]
@@ -65,7 +65,7 @@ def test_hip_roll_follows_the_hip_pitch_cell_outward_when_the_knee_is_forward():
 def test_hip_roll_amplitudes_scale_each_side_separately():
     cfg = EXT.model_copy(update={"hip_roll_phase": "x"})
     x = np.ones(4)
-    q = extended.joint_targets(x, np.zeros(4), P, cfg, OMEGA, al=0.05, ar=0.2)
+    q = extended.joint_targets(robot, x, np.zeros(4), P, cfg, OMEGA, al=0.05, ar=0.2)
     assert q[I["LHipRoll"]] - P[I["LHipRoll"]] == pytest.approx(0.05)
     assert P[I["RHipRoll"]] - q[I["RHipRoll"]] == pytest.approx(0.2)
 
@@ -78,7 +78,7 @@ def test_unknown_roll_phase_is_refused_by_name():
 def test_joints_outside_the_map_hold_the_posture():
     q = targets(*on_cycle(0.7))
     mapped = {"ShoulderPitch", "HipPitch", "ElbowRoll", "ShoulderRoll", "HipRoll", "KneePitch"}
-    for i, name in enumerate(robot.NAMES):
+    for i, name in enumerate(robot.names):
         if name[1:] not in mapped:
             assert q[i] == P[i], name
 
@@ -94,22 +94,22 @@ def test_knee_lift_zero_leaves_the_map_unchanged(v, tau):
     eq 9 roll alone, bit for bit, whatever τ (the map as it was before the lift)."""
     x, y = np.array(v[:4]), np.array(v[4:])
     cfg = NO_LIFT.model_copy(update={"knee_lift_tau": tau})
-    q = extended.joint_targets(x, y, P, cfg, OMEGA)
+    q = extended.joint_targets(robot, x, y, P, cfg, OMEGA)
     roll = P.copy()
-    roll[extended.HIP_ROLL] += extended.SIDE * cfg.hip_roll_amp * extended.roll_signal(
+    roll[robot.map_index[extended.HIP_ROLL]] += extended.SIDE * cfg.hip_roll_amp * extended.roll_signal(
         x[extended.LEG], y[extended.LEG], cfg.hip_roll_phase)
-    np.testing.assert_array_equal(q[extended.KNEE_PITCH], P[extended.KNEE_PITCH])
-    np.testing.assert_array_equal(q[extended.HIP_ROLL],
-                                  robot.clip_to_limits(roll)[extended.HIP_ROLL])
+    np.testing.assert_array_equal(q[robot.map_index[extended.KNEE_PITCH]], P[robot.map_index[extended.KNEE_PITCH]])
+    np.testing.assert_array_equal(q[robot.map_index[extended.HIP_ROLL]],
+                                  robot.clip(roll)[robot.map_index[extended.HIP_ROLL]])
 
 
 def lift_of(theta: float, cfg=LIFT) -> tuple[np.ndarray, np.ndarray]:
     """(HipRoll, KneePitch) change the knee lift adds at phase θ of every cell, L and R."""
     x, y = on_cycle(theta)
-    with_lift = extended.joint_targets(x, y, P, cfg, OMEGA)
-    without = extended.joint_targets(x, y, P, NO_LIFT, OMEGA)
-    return (with_lift[extended.HIP_ROLL] - without[extended.HIP_ROLL],
-            with_lift[extended.KNEE_PITCH] - without[extended.KNEE_PITCH])
+    with_lift = extended.joint_targets(robot, x, y, P, cfg, OMEGA)
+    without = extended.joint_targets(robot, x, y, P, NO_LIFT, OMEGA)
+    return (with_lift[robot.map_index[extended.HIP_ROLL]] - without[robot.map_index[extended.HIP_ROLL]],
+            with_lift[robot.map_index[extended.KNEE_PITCH]] - without[robot.map_index[extended.KNEE_PITCH]])
 
 
 def test_the_knee_lifts_in_swing_only_abducting_both_hips_and_folding_both_knees():
@@ -124,11 +124,11 @@ def test_the_knee_lifts_in_swing_only_abducting_both_hips_and_folding_both_knees
 
 def test_the_knee_lift_leaves_hip_pitch_and_so_the_measured_x_alone():
     x, y = on_cycle(-math.pi / 2)
-    a = extended.joint_targets(x, y, P, LIFT, OMEGA)
-    b = extended.joint_targets(x, y, P, NO_LIFT, OMEGA)
+    a = extended.joint_targets(robot, x, y, P, LIFT, OMEGA)
+    b = extended.joint_targets(robot, x, y, P, NO_LIFT, OMEGA)
     assert not np.array_equal(a, b)  # the lift moves the hips and knees...
-    np.testing.assert_array_equal(a[extended.HIP_PITCH], b[extended.HIP_PITCH])  # ...not the pitch
-    np.testing.assert_allclose(extended.measured_x(a, P, LIFT), x, atol=1e-12)
+    np.testing.assert_array_equal(a[robot.map_index[extended.HIP_PITCH]], b[robot.map_index[extended.HIP_PITCH]])  # ...not the pitch
+    np.testing.assert_allclose(extended.measured_x(robot, a, P, LIFT), x, atol=1e-12)
 
 
 @settings(max_examples=200, deadline=None)
@@ -136,7 +136,7 @@ def test_the_knee_lift_leaves_hip_pitch_and_so_the_measured_x_alone():
        st.floats(0.0, 0.25), st.floats(0.0, 0.25), st.floats(0.0, 1.0), st.floats(0.0, 1.0))
 def test_targets_stay_inside_nao_limits_for_any_cell_state(v, al, ar, kl, kr):
     q = targets(v[:4], v[4:], al=al, ar=ar, stride=(kl, kr))
-    assert np.all(q >= robot.LOWER) and np.all(q <= robot.UPPER)
+    assert np.all(q >= robot.lower) and np.all(q <= robot.upper)
 
 
 @settings(max_examples=100, deadline=None)
@@ -144,7 +144,7 @@ def test_targets_stay_inside_nao_limits_for_any_cell_state(v, al, ar, kl, kr):
 def test_measured_x_inverts_the_pitch_map(x, k):
     x = np.array(x)
     q = targets(x, np.zeros(4), stride=(k, 1.0))
-    np.testing.assert_allclose(extended.measured_x(q, P, EXT, (k, 1.0)), x, atol=1e-9)
+    np.testing.assert_allclose(extended.measured_x(robot, q, P, EXT, (k, 1.0)), x, atol=1e-9)
 
 
 @settings(max_examples=200, deadline=None)

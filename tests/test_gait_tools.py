@@ -1,4 +1,4 @@
-"""The tuning tools: crawld.evaluate is the `crawld sim` control path (same seed, same numbers)
+"""The tuning tools: crawld.tools.evaluate is the `crawld sim` control path (same seed, same numbers)
 and `crawld sweep` writes its grid as CSV and plots from parallel processes."""
 
 from __future__ import annotations

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from bridges.simworld import SimWorld
-from crawld.robots.nao import joints as robot
+from crawld.robots import NAO as robot
 from crawld.core import safety
 from crawld.config import Config
 from crawld.daemon.controller import Controller
 
 DT = 0.01
-ARMS = [robot.INDEX[n] for n in ("LShoulderPitch", "RShoulderPitch")]
+ARMS = [robot.index[n] for n in ("LShoulderPitch", "RShoulderPitch")]
 
 
 @pytest.mark.slow

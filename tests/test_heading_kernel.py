@@ -1,4 +1,4 @@
-"""The estimator's compiled sample step (crawld.heading._sample) computes what the readable
+"""The estimator's compiled sample step (crawld.core.heading._sample) computes what the readable
 heading_step and window_mean define. The window mean is bit for bit (the kernel sums as NumPy's
 pairwise add.reduce does); the heading step agrees to 1e-12 rad, not bit for bit, because the
 NumPy version's norm and 3×3 products go through BLAS, which orders (and fuses) its sums its

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from bridges import lola
-from crawld.robots.nao import posture, joints as robot
+from crawld.robots import NAO as robot
 from crawld.link import protocol
 from crawld.config import Config
 from crawld.daemon.service import daemon_keys
@@ -89,8 +89,8 @@ def test_frames_map_to_body_order_and_back():
     q = np.arange(len(lola.JOINTS), dtype=float) / 100
     got = lola.parse_frame(sensor_map(q, np.full(len(lola.JOINTS), 0.5)), 0.3)
     for i, name in enumerate(lola.JOINTS):
-        assert got["q"][robot.INDEX[name]] == pytest.approx(q[i])
-    assert got["q"][robot.INDEX["RHipYawPitch"]] == got["q"][robot.INDEX["LHipYawPitch"]]
+        assert got["q"][robot.index[name]] == pytest.approx(q[i])
+    assert got["q"][robot.index["RHipYawPitch"]] == got["q"][robot.index["LHipYawPitch"]]
     back = __import__("msgpack").unpackb(lola.command_frame(got["q"], got["stiffness"]))
     assert back["Position"] == pytest.approx(list(q)) and len(back["Stiffness"]) == 25
     bad = sensor_map(q, np.zeros(25))
@@ -128,7 +128,7 @@ def test_every_83_hz_frame_is_answered_and_start_ramps_stiffness_before_moving(v
                   + 2 * lola.FRAME_S / CFG.lola.stiffness_ramp_s)
     held = [r["Position"][I_SP] for r in rs[first:first + 20]]
     assert np.ptp(held) < 1e-6
-    assert held[0] == pytest.approx(posture.crawl()[robot.INDEX["LShoulderPitch"]], abs=1e-4)
+    assert held[0] == pytest.approx(robot.crawl()[robot.index["LShoulderPitch"]], abs=1e-4)
 
     # SIGTERM: stiffness to 0 over the ramp, frames still answered, exit 0
     v6.bridge.p.send_signal(signal.SIGTERM)

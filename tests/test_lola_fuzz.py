@@ -8,15 +8,15 @@ from __future__ import annotations
 import numpy as np
 
 from bridges import lola_frames as lola
-from crawld.robots.nao import joints as robot
+from crawld.robots import NAO as robot
 
 from .conftest import wait_for
 from .test_lola_bridge import I_SP, Lola
 
 N_FUZZ = 10_000
-LO, HI = robot.LOWER[lola.TO_BODY], robot.UPPER[lola.TO_BODY]
+LO, HI = robot.lower[lola.TO_BODY], robot.upper[lola.TO_BODY]
 # two daemon ticks may land between two frames: at most the joints' top speed over two frames
-MAX_STEP = robot.VELOCITY[lola.TO_BODY] * 2 * lola.FRAME_S
+MAX_STEP = robot.velocity[lola.TO_BODY] * 2 * lola.FRAME_S
 
 
 def test_ten_thousand_malformed_frames_are_never_acted_on(procs, tmp_path):

@@ -11,14 +11,14 @@ import weakref
 import pytest
 
 from crawld.config import LoopConfig
-from crawld.daemon.rt import gc_guard, realtime_setup
+from crawld.rt import gc_guard, realtime_setup
 
 from .conftest import ROOT
 
 CHILD = """
 import json, os, resource, sys
 from crawld.config import LoopConfig
-from crawld.daemon.rt import leave_realtime, realtime_setup
+from crawld.rt import leave_realtime, realtime_setup
 import threading
 cfg = LoopConfig(**json.loads(sys.argv[1]))
 if sys.argv[2] == "unprivileged":

@@ -11,19 +11,19 @@ import numpy as np
 import pytest
 import qi
 
-from bridges import virtual_naoqi as vn
-from crawld.robots.nao import posture, joints as robot
+from bridges import virtual_naoqi_client as vn
+from crawld.robots import NAO as robot
 from crawld.link import protocol
 from crawld.link.zsession import free_port, open_session
 
 from .conftest import endpoint, wait_for
 
 qi.logging.setFilters("-qi.path.sdklayout")
-LSP, LHP = robot.INDEX["LShoulderPitch"], robot.INDEX["LHipPitch"]
+LSP, LHP = robot.index["LShoulderPitch"], robot.index["LHipPitch"]
 
 
 def oscillation(t: float) -> np.ndarray:
-    q = posture.crawl()
+    q = robot.crawl()
     q[LSP] += 0.15 * math.sin(2 * math.pi * t)
     q[LHP] += 0.25 * math.sin(2 * math.pi * t)
     return q
@@ -62,7 +62,7 @@ class Stack:
         self.seq += 1
         self.pub.put(raw if raw is not None else protocol.encode_command(protocol.Command(
             seq=self.seq, stamp_ns=time.monotonic_ns(), ack=0, q=q,
-            stiffness=np.full(robot.N_JOINTS, stiffness))))
+            stiffness=np.full(robot.n_joints, stiffness))))
         self.last_put = time.monotonic()
 
     def stream(self, q_of_t=oscillation, hz=100.0) -> None:
@@ -130,7 +130,7 @@ def test_almotion_bridge_ramps_stiffness_first_then_streams_then_holds_and_relax
     stiff, angles = s.inspect.calls("setStiffnesses"), s.inspect.calls("setAngles")
     first_stiff = next(c for c in stiff if max(c[3]["values"]) > 0)
     assert first_stiff[1] < angles[0][1]  # stiffness before any motion
-    assert first_stiff[3]["names"] == angles[0][3]["names"] == list(robot.NAMES)
+    assert first_stiff[3]["names"] == angles[0][3]["names"] == list(robot.names)
     full = next(c for c in stiff if min(c[3]["values"]) == 1.0)
     print(f"\nstiffness ramp 0→1 took {full[1] - first_stiff[1]:.3f} s (configured 0.5 s)")
     assert full[1] - first_stiff[1] > 0.3 and full[1] <= angles[0][1]
@@ -170,7 +170,7 @@ def test_dcm_bridge_sends_timed_aliases_ahead_of_the_dcm_clock(stack):
     aliases = {c[3]["name"]: c[3]["keys"] for c in s.inspect.calls("createAlias")}
     assert len(s.inspect.calls("createAlias")) == 2
     assert aliases["crawld_position"][0] == "Device/SubDeviceList/HeadYaw/Position/Actuator/Value"
-    assert len(aliases["crawld_position"]) == robot.N_JOINTS - 1  # no RHipYawPitch actuator
+    assert len(aliases["crawld_position"]) == robot.n_joints - 1  # no RHipYawPitch actuator
     sets = s.inspect.calls("setAlias")
     ahead = np.array([c[3]["times"][0] - c[3]["now"] for c in sets])
     print(f"\nsetAlias time ahead of the DCM clock on arrival: min {ahead.min()} ms, "
@@ -182,7 +182,7 @@ def test_dcm_bridge_sends_timed_aliases_ahead_of_the_dcm_clock(stack):
     first_hard = next(c for c in hard if max(v[0] for v in c[3]["values"]) > 0)
     assert pos[0][0] < first_hard[0]  # actuators pinned to the sensors before stiffness rises
     np.testing.assert_allclose([v[0] for v in pos[0][3]["values"]],
-                               np.delete(q_start, robot.INDEX["RHipYawPitch"]), atol=0.02)
+                               np.delete(q_start, robot.index["RHipYawPitch"]), atol=0.02)
     moving = [c for c in pos if c[0] > first_hard[0]]
     # streamed at the bridge's 50 Hz: at least half of it on a loaded 2-core box (36 Hz was seen
     # in CI); one that stopped streaming or sent only on change would be far below
@@ -194,10 +194,10 @@ def test_malformed_commands_are_refused_counted_and_move_nothing(stack):
     s.wait_status(lambda st: st["connected"], what="connected")
     before = s.inspect.state()
     good = protocol.encode_command(protocol.Command(
-        seq=1, stamp_ns=1, ack=0, q=posture.crawl() + 0.5, stiffness=np.ones(robot.N_JOINTS)))
+        seq=1, stamp_ns=1, ack=0, q=robot.crawl() + 0.5, stiffness=np.ones(robot.n_joints)))
     nan = protocol.encode_command(protocol.Command(
-        seq=2, stamp_ns=1, ack=0, q=np.full(robot.N_JOINTS, np.nan),
-        stiffness=np.ones(robot.N_JOINTS)))
+        seq=2, stamp_ns=1, ack=0, q=np.full(robot.n_joints, np.nan),
+        stiffness=np.ones(robot.n_joints)))
     too_stiff = good.replace(np.float32(1.0).tobytes(), np.float32(2.0).tobytes())
     bad = [b"garbage", good[:-4], good + b"\0", good[:3] + bytes([9]) + good[4:], nan, too_stiff]
     for raw in bad:
@@ -237,7 +237,7 @@ def test_sigterm_ramps_stiffness_down_then_restores_life_and_fall_manager(stack)
     s.wait_status(lambda st: st["connected"], what="connected")
     taken = s.inspect.state()
     assert (taken["life"], taken["fall_manager"]) == ("disabled", False)
-    s.stream(lambda t: posture.crawl())
+    s.stream(lambda t: robot.crawl())
     s.wait_status(lambda st: st["phase"] == "track", what="tracking")
     t_term = time.monotonic()
     assert s.bridge.stop() == 0

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import qi
 
-from bridges import virtual_naoqi as vn
-from crawld.robots.nao import joints as robot
+from bridges import virtual_naoqi_client as vn
+from crawld.robots import NAO as robot
 from crawld.link.zsession import free_port, open_session
 
 from .conftest import endpoint, run_cli, wait_for
@@ -71,7 +71,7 @@ def crawl_calls(s, after_s):
 
 
 def joint(calls, name):
-    return np.array([c[3]["angles"][robot.INDEX[name]] for c in calls])
+    return np.array([c[3]["angles"][robot.index[name]] for c in calls])
 
 
 def test_daemon_crawls_the_virtual_nao_through_the_naoqi_bridge(crawling):

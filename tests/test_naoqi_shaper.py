@@ -7,11 +7,11 @@ import pytest
 from bridges.common import Watchdog
 from bridges.shaper import Shaper
 from bridges.naoqi_backends import backoff_s, choose_backend, version_tuple
-from crawld.robots.nao import posture, joints as robot
+from crawld.robots import NAO as robot
 from crawld.link import protocol
 
 DT = 0.02  # 50 Hz, the bridge's default rate
-N = robot.N_JOINTS
+N = robot.n_joints
 
 
 def shaper(ramp_s=1.0, interp_s=1.0, watchdog_s=0.1, relax_after_s=2.0, relax_ramp_s=1.0):
@@ -53,14 +53,14 @@ class Run:
 
 
 def test_no_command_yet_sends_nothing_at_all():
-    run = Run(shaper(), posture.crawl()).steps(3.0)
+    run = Run(shaper(), robot.crawl()).steps(3.0)
     assert run.sent and all(q is None and s is None for _, q, s in run.sent)
     assert run.sh.phase == "idle"
 
 
 def test_stiffness_ramps_up_over_ramp_s_before_the_first_position_is_sent():
-    target = posture.crawl() + 0.2
-    run = Run(shaper(ramp_s=1.0), posture.crawl()).steps(3.0, target)
+    target = robot.crawl() + 0.2
+    run = Run(shaper(ramp_s=1.0), robot.crawl()).steps(3.0, target)
     first_q = run.positions()[0][0]
     ramp = run.stiffnesses()
     assert ramp[0][1].max() == pytest.approx(DT / 1.0)  # one 50 Hz step of a 1 s ramp
@@ -70,7 +70,7 @@ def test_stiffness_ramps_up_over_ramp_s_before_the_first_position_is_sent():
 
 
 def test_first_motion_interpolates_smoothly_from_the_measured_angles_to_the_command():
-    q_meas, target = posture.crawl(), posture.crawl() + 0.3
+    q_meas, target = robot.crawl(), robot.crawl() + 0.3
     run = Run(shaper(ramp_s=0.5, interp_s=1.0), q_meas).steps(3.0, target)
     pos = run.positions()
     np.testing.assert_allclose(pos[0][1], q_meas, atol=0.01)  # starts where the robot is
@@ -82,13 +82,13 @@ def test_first_motion_interpolates_smoothly_from_the_measured_angles_to_the_comm
 
 def test_limp_commands_move_nothing_and_send_no_positions():
     # An idle daemon echoes the measured stiffness (0): nothing is held, nothing may move.
-    run = Run(shaper(), posture.crawl()).steps(2.0, posture.crawl() + 0.5, stiffness=0.0)
+    run = Run(shaper(), robot.crawl()).steps(2.0, robot.crawl() + 0.5, stiffness=0.0)
     assert run.positions() == [] and run.stiffnesses() == []
     assert run.sh.phase == "ramp"
 
 
 def test_silence_holds_the_measured_positions_once_then_ramps_stiffness_to_zero():
-    q_meas = posture.crawl()
+    q_meas = robot.crawl()
     run = Run(shaper(watchdog_s=0.1, relax_after_s=1.0, relax_ramp_s=0.5), q_meas)
     run.steps(3.0, lambda t: q_meas + 0.1 * np.sin(t))
     t_last_cmd = run.t - DT
@@ -106,7 +106,7 @@ def test_silence_holds_the_measured_positions_once_then_ramps_stiffness_to_zero(
 
 
 def test_commands_after_a_relax_start_again_with_ramp_and_interpolation():
-    q_meas = posture.crawl()
+    q_meas = robot.crawl()
     run = Run(shaper(relax_after_s=0.5, relax_ramp_s=0.2), q_meas)
     run.steps(3.0, q_meas + 0.1).steps(2.0)
     assert run.sh.phase == "relaxed"
@@ -119,7 +119,7 @@ def test_commands_after_a_relax_start_again_with_ramp_and_interpolation():
 
 
 def test_a_command_far_from_the_held_posture_after_a_hold_is_interpolated_not_jumped():
-    q_meas = posture.crawl()
+    q_meas = robot.crawl()
     run = Run(shaper(relax_after_s=5.0), q_meas).steps(3.0, q_meas).steps(0.5)
     assert run.sh.phase == "hold"
     restart = len(run.sent)
@@ -129,14 +129,14 @@ def test_a_command_far_from_the_held_posture_after_a_hold_is_interpolated_not_ju
 
 
 def test_stiffness_falls_at_once_when_commanded_down():
-    run = Run(shaper(), posture.crawl()).steps(3.0, posture.crawl(), stiffness=1.0)
-    run.steps(DT, posture.crawl(), stiffness=0.3)
+    run = Run(shaper(), robot.crawl()).steps(3.0, robot.crawl(), stiffness=1.0)
+    run.steps(DT, robot.crawl(), stiffness=0.3)
     assert run.sent[-1][2].max() == pytest.approx(0.3)
 
 
 def test_reconnect_keeps_the_watchdog_on_a_robot_we_had_stiffened():
-    run = Run(shaper(relax_after_s=0.5, relax_ramp_s=0.2), posture.crawl())
-    run.steps(3.0, posture.crawl())
+    run = Run(shaper(relax_after_s=0.5, relax_ramp_s=0.2), robot.crawl())
+    run.steps(3.0, robot.crawl())
     run.sh.reset()
     run.s_meas = np.ones(N)  # NAOqi still holds the joints
     run.steps(2.0)

@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 import qi
 
-from bridges import virtual_naoqi as vn
+from bridges import virtual_naoqi_client as vn
+from bridges.virtual_naoqi import CYCLE_S
 from bridges.naoqi_backends import BATTERY_KEY, IMU_KEYS, POSITION_KEYS
-from crawld.robots.nao import posture, joints as robot
+from crawld.robots import NAO as robot
 from crawld.link.zsession import free_port
 
 from .conftest import wait_for
@@ -41,7 +42,7 @@ def wait_cycles(inspect, n):
 
 def test_body_names_are_crawlds_body_order_including_the_hands(nao):
     s, _ = nao
-    assert s.service("ALMotion").getBodyNames("Body") == list(robot.NAMES)
+    assert s.service("ALMotion").getBodyNames("Body") == list(robot.names)
 
 
 def test_joints_without_stiffness_stay_where_they_are(nao):
@@ -65,7 +66,7 @@ def test_stiff_joints_move_to_the_target_no_faster_than_the_fraction_of_max_spee
     wait_cycles(inspect, 50)
     moved = start - angle(m, "RShoulderPitch")
     cycles = inspect.state()["steps"] - steps0
-    assert 0.1 < moved <= 0.1 * 8.268 * vn.CYCLE_S * cycles + 1e-6
+    assert 0.1 < moved <= 0.1 * 8.268 * CYCLE_S * cycles + 1e-6
     wait_for(lambda: abs(angle(m, "RShoulderPitch") - (start - 1.0)) < 1e-4, timeout=5,
              what="target reached")
 
@@ -74,10 +75,10 @@ def test_memory_serves_the_documented_device_keys(nao):
     s, _ = nao
     mem = s.service("ALMemory")
     values = mem.getListData(POSITION_KEYS + IMU_KEYS + [BATTERY_KEY])
-    q = np.array(values[:robot.N_JOINTS])
-    knee = robot.INDEX["LKneePitch"]
-    assert q[knee] == pytest.approx(posture.crawl()[knee], abs=1e-3)
-    assert values[-1] == pytest.approx(0.9) and values[robot.N_JOINTS + 8] == pytest.approx(-9.81)
+    q = np.array(values[:robot.n_joints])
+    knee = robot.index["LKneePitch"]
+    assert q[knee] == pytest.approx(robot.crawl()[knee], abs=1e-3)
+    assert values[-1] == pytest.approx(0.9) and values[robot.n_joints + 8] == pytest.approx(-9.81)
     assert mem.getData("RobotConfig/Body/BaseVersion") == "V5.0"
     with pytest.raises(RuntimeError, match="data not found"):
         mem.getData("Device/SubDeviceList/Nothing/Here")

@@ -8,9 +8,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from crawld.link import protocol
-from crawld.robots.nao.joints import N_JOINTS
+from crawld.robots import NAO
 
 from .conftest import wait_for
+
+N_JOINTS = NAO.n_joints
 
 
 def sensor(seq=7, **kw) -> protocol.Sensor:
@@ -33,13 +35,13 @@ def command(seq=3, **kw) -> protocol.Command:
 
 def test_sensor_round_trip_keeps_every_field_to_float32_precision():
     s = sensor()
-    back = protocol.decode_sensor(protocol.encode_sensor(s))
+    back = protocol.decode_sensor(protocol.encode_sensor(s), NAO.n_joints)
     assert (back.seq, back.stamp_ns, back.ack, back.contacts) == (7, 123456789, 6, 0b1111)
     assert back.sim_time == 1.25 and back.pose_valid
     for f in ("q", "dq", "stiffness", "imu_angle", "gyro", "acc", "pose"):
         np.testing.assert_allclose(getattr(back, f), getattr(s, f), atol=1e-6)
     assert back.contact("LHand") and back.contact("RKnee") and not back.contact("Torso")
-    assert len(protocol.encode_sensor(s)) == protocol.SENSOR_SIZE
+    assert len(protocol.encode_sensor(s)) == protocol.sensor_size(NAO.n_joints)
 
 
 @settings(max_examples=300, deadline=None)
@@ -60,10 +62,10 @@ def test_command_bytes_are_the_documented_layout_field_by_field(seq, stamp, ack,
 
 
 def test_command_round_trip_with_and_without_speed_limit():
-    back = protocol.decode_command(protocol.encode_command(command()))
+    back = protocol.decode_command(protocol.encode_command(command()), NAO.n_joints)
     assert back.speed_limit is None and back.seq == 3 and back.ack == 2
     np.testing.assert_allclose(back.q, np.linspace(-0.5, 0.5, N_JOINTS), atol=1e-6)
-    back = protocol.decode_command(protocol.encode_command(command(speed_limit=0.5)))
+    back = protocol.decode_command(protocol.encode_command(command(speed_limit=0.5)), NAO.n_joints)
     assert back.speed_limit == 0.5
 
 
@@ -79,7 +81,7 @@ def test_command_round_trip_with_and_without_speed_limit():
 def test_malformed_commands_are_refused_with_the_reason(mutate, reason):
     good = protocol.encode_command(command())
     with pytest.raises(protocol.ProtocolError, match=reason):
-        protocol.decode_command(mutate(good))
+        protocol.decode_command(mutate(good), NAO.n_joints)
 
 
 @pytest.mark.parametrize("field, value", [("q", np.nan), ("q", np.inf), ("stiffness", np.nan)])
@@ -87,28 +89,28 @@ def test_non_finite_values_are_refused(field, value):
     c = command()
     getattr(c, field)[4] = value
     with pytest.raises(protocol.ProtocolError, match="NaN or inf"):
-        protocol.decode_command(protocol.encode_command(c))
+        protocol.decode_command(protocol.encode_command(c), NAO.n_joints)
     s = sensor()
     s.q[0] = np.nan
     with pytest.raises(protocol.ProtocolError, match="NaN or inf"):
-        protocol.decode_sensor(protocol.encode_sensor(s))
+        protocol.decode_sensor(protocol.encode_sensor(s), NAO.n_joints)
 
 
 def test_stiffness_and_speed_limit_ranges_are_enforced():
     c = command()
     c.stiffness[0] = 1.5
     with pytest.raises(protocol.ProtocolError, match="stiffness"):
-        protocol.decode_command(protocol.encode_command(c))
+        protocol.decode_command(protocol.encode_command(c), NAO.n_joints)
     with pytest.raises(protocol.ProtocolError, match="speed_limit"):
-        protocol.decode_command(protocol.encode_command(command(speed_limit=2.0)))
+        protocol.decode_command(protocol.encode_command(command(speed_limit=2.0)), NAO.n_joints)
 
 
 @settings(max_examples=10_000, deadline=None, suppress_health_check=list(HealthCheck))
-@given(st.binary(max_size=2 * protocol.COMMAND_SIZE))
+@given(st.binary(max_size=2 * protocol.command_size(NAO.n_joints)))
 def test_random_bytes_never_decode_into_anything_but_a_protocol_error(raw):
     for decode in (protocol.decode_command, protocol.decode_sensor):
         try:
-            decode(raw)
+            decode(raw, N_JOINTS)
         except protocol.ProtocolError:
             pass
 
@@ -129,7 +131,7 @@ def test_bridge_server_counts_refused_commands_and_keeps_the_last_good_one(sessi
     assert server.latest().seq == 1 and "refused" in server.last_error
     got = []
     sub = daemon_side.declare_subscriber(keys["sensors"], lambda s: got.append(
-        protocol.decode_sensor(s.payload.to_bytes())))
+        protocol.decode_sensor(s.payload.to_bytes(), NAO.n_joints)))
     wait_for(lambda: (server.publish(sensor()), got)[1], what="sensor sample")
     assert got[-1].seq >= 1 and got[-1].stamp_ns > 0
     sub.undeclare()

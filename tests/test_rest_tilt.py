@@ -6,7 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from crawld.robots.nao import posture, joints as robot
+from crawld.core import keyframes
+from crawld.robots import NAO as robot
+from crawld.robots.nao import posture  # the keyframes themselves
 from crawld.core import safety
 from crawld.config import Config
 from crawld.daemon.controller import Controller
@@ -92,10 +94,10 @@ def test_lying_down_the_lateral_limit_and_the_back_still_count():
 # --- the controller ---------------------------------------------------------------------------
 
 def sample(t, q=None, pitch=57.0, lateral=0.0, stiffness=1.0, contacts=HANDS_KNEES) -> Sensor:
-    n = robot.N_JOINTS
+    n = robot.n_joints
     r = rx(math.radians(lateral)) @ ry(math.radians(pitch))
     return Sensor(seq=1, stamp_ns=0, sim_time=t, ack=0,
-                  q=np.array(posture.crawl() if q is None else q, float), dq=np.zeros(n),
+                  q=np.array(robot.crawl() if q is None else q, float), dq=np.zeros(n),
                   stiffness=np.full(n, stiffness), imu_angle=imu_angles(r), gyro=np.zeros(3),
                   acc=np.array([0, 0, 9.81]), contacts=contacts)
 
@@ -107,7 +109,7 @@ class Robot:
     def __init__(self, pitch=57.0, contacts=HANDS_KNEES, stiffness=1.0):
         self.c = Controller(CFG, np.random.default_rng(1))
         self.t, self.pitch, self.lateral, self.contacts = 0.0, pitch, 0.0, contacts
-        self.q, self.stiffness = posture.crawl(), stiffness
+        self.q, self.stiffness = robot.crawl(), stiffness
         self.qs, self.stiff, self.modes = [], [], []
         self.tick(1)
 
@@ -140,14 +142,14 @@ def test_rest_plays_the_lowering_keyframes_at_full_stiffness_and_only_then_relax
     lower = int(CFG.daemon.rest_s / DT) - 1
     assert r.c.mode == "resting" and r.c.fault == ""  # prone pitch, torso down: no fall
     assert np.all(st[:lower] == 1.0)  # held stiff while lowering...
-    np.testing.assert_allclose(qs[lower], posture.prone(), atol=1e-6)  # ...to the prone posture
+    np.testing.assert_allclose(qs[lower], robot.prone(), atol=1e-6)  # ...to the prone posture
     assert np.all(st[-5:] == 0.0) and r.c.rested  # then relaxed
     # through the keyframes (elbows out on the way down, then folded back), never faster than
     # the slew limit
-    i = robot.INDEX["LShoulderRoll"]
+    i = robot.index["LShoulderRoll"]
     assert qs[:, i].max() == pytest.approx(posture.ELBOWS_OUT["ShoulderRoll"], abs=1e-3)
     assert qs[-1, i] == pytest.approx(posture.PRONE_LEFT["ShoulderRoll"])
-    assert np.all(np.abs(np.diff(qs, axis=0)) <= safety.slew_step(DT, CFG.safety.slew_scale)
+    assert np.all(np.abs(np.diff(qs, axis=0)) <= safety.slew_step(robot, DT, CFG.safety.slew_scale)
                   + 1e-12)
 
 
@@ -175,10 +177,10 @@ def test_rest_when_already_prone_goes_straight_to_the_prone_posture():
     r.c.command("mode", "rest")
     n0 = len(r.qs)
     r.seconds(CFG.daemon.rest_s + CFG.daemon.rest_relax_s)
-    np.testing.assert_allclose(r.qs[-1], posture.prone(), atol=1e-6)
+    np.testing.assert_allclose(r.qs[-1], robot.prone(), atol=1e-6)
     assert r.c.rested and r.c.fault == ""
-    roll = np.array(r.qs[n0:])[:, robot.INDEX["LShoulderRoll"]]
-    assert roll.max() <= posture.prone()[robot.INDEX["LShoulderRoll"]] + 1e-9  # not via elbows-out
+    roll = np.array(r.qs[n0:])[:, robot.index["LShoulderRoll"]]
+    assert roll.max() <= robot.prone()[robot.index["LShoulderRoll"]] + 1e-9  # not via elbows-out
 
 
 def test_start_from_prone_holds_the_heading_it_has_once_up_not_the_ill_defined_one_lying():
@@ -195,7 +197,7 @@ def test_start_from_prone_is_allowed_and_gets_up_through_the_getup_keyframes():
     assert r.c.upright() == ""  # lying on the belly is a posture to start from
     r.c.command("mode", "start")
     assert r.c.mode == "posture"
-    frames = posture.timed(posture.GETUP, CFG.daemon.getup_s)
+    frames = keyframes.timed(robot.getup, CFG.daemon.getup_s)
     n0 = len(r.qs)
     r.seconds(sum(d for _, d in frames) - 0.05)
     assert r.c.mode == "posture" and r.c.fault == ""  # prone pitch and torso contact: expected
@@ -203,8 +205,8 @@ def test_start_from_prone_is_allowed_and_gets_up_through_the_getup_keyframes():
     r.seconds(0.2 + CFG.imu.calibrate_s)  # up, then still while the gyro bias is learned
     assert r.c.mode == "crawling"
     up = r.modes.index("crawling", n0)  # the tick the get-up ended: on the crawl posture
-    np.testing.assert_allclose(r.qs[up], posture.crawl(), atol=1e-6)
-    knees = [q[robot.INDEX["LHipYawPitch"]] for q in r.qs[n0:up]]
+    np.testing.assert_allclose(r.qs[up], robot.crawl(), atol=1e-6)
+    knees = [q[robot.index["LHipYawPitch"]] for q in r.qs[n0:up]]
     assert min(knees) < -0.9  # through the keyframes (HipYawPitch brings the knees under)
 
 
@@ -223,7 +225,7 @@ def getting_up(r: Robot) -> bool:
     """A second into `start`: the GETUP keyframes bring the knees under (HipYawPitch), the plain
     interpolation to the crawl posture does not."""
     r.seconds(1.5)
-    return r.c.mode == "posture" and r.qs[-1][robot.INDEX["LHipYawPitch"]] < -0.3
+    return r.c.mode == "posture" and r.qs[-1][robot.index["LHipYawPitch"]] < -0.3
 
 
 def test_start_from_the_rest_posture_after_a_bridge_loss_gets_up():

@@ -8,11 +8,11 @@ import pytest
 
 from bridges.sim import make_world
 from bridges.world import World, crawl_posture_vector
-from crawld.robots.nao import joints as robot
+from crawld.robots import NAO as robot
 from crawld.config import Config
 
-ONE = np.ones(robot.N_JOINTS)
-I = robot.INDEX
+ONE = np.ones(robot.n_joints)
+I = robot.index
 
 
 ENGINES = pytest.mark.parametrize("engine", ["pybullet", "mujoco"])
@@ -37,7 +37,7 @@ def test_stiffness_zero_lets_the_robot_collapse_and_stiffness_one_holds_it(world
     z0 = world.torso_pose()[0][2]
     _hold(world, crawl_posture_vector(), ONE, 1.0)
     assert abs(world.torso_pose()[0][2] - z0) < 0.003
-    s = _hold(world, crawl_posture_vector(), np.zeros(robot.N_JOINTS), 1.5)
+    s = _hold(world, crawl_posture_vector(), np.zeros(robot.n_joints), 1.5)
     assert world.torso_pose()[0][2] < z0 - 0.04
     assert np.all(s.stiffness == 0)
 
@@ -50,7 +50,7 @@ def test_out_of_range_targets_stop_at_the_joint_limits(world):
         q[I[name]] = v
     s = _hold(world, q, ONE, 1.0)
     for name, v in wild.items():
-        limit = robot.UPPER[I[name]] if v > 0 else robot.LOWER[I[name]]
+        limit = robot.upper[I[name]] if v > 0 else robot.lower[I[name]]
         assert abs(s.q[I[name]] - limit) < 1e-3, name
 
 
@@ -66,7 +66,7 @@ def test_right_hip_yaw_pitch_follows_the_left_as_on_the_single_motor(world):
 def test_speed_limit_caps_joint_speed_over_simulated_time_not_per_call(world):
     q = crawl_posture_vector()
     q[I["HeadYaw"]] = 1.0
-    cap = 0.1 * robot.VELOCITY[I["HeadYaw"]] * 0.1  # 10 % of max speed for 0.1 s
+    cap = 0.1 * robot.velocity[I["HeadYaw"]] * 0.1  # 10 % of max speed for 0.1 s
     world.reset()
     ten_calls = _hold(world, q, ONE, 0.1, speed_limit=0.1).q[I["HeadYaw"]]
     world.reset()
@@ -125,8 +125,8 @@ def test_same_seed_and_commands_give_bit_identical_sensors_also_after_reset(engi
 
 @pytest.mark.parametrize("call, field", [
     (lambda w: w.apply(np.zeros(25), ONE), "q_target"),
-    (lambda w: w.apply(np.full(robot.N_JOINTS, np.nan), ONE), "q_target"),
-    (lambda w: w.apply(np.full(robot.N_JOINTS, -np.inf), ONE), "q_target"),
+    (lambda w: w.apply(np.full(robot.n_joints, np.nan), ONE), "q_target"),
+    (lambda w: w.apply(np.full(robot.n_joints, -np.inf), ONE), "q_target"),
     (lambda w: w.apply(crawl_posture_vector(), ONE * 1.5), "stiffness"),
     # the bytes of an accepted stiffness, in the wrong shape; NaN after an accepted one
     (lambda w: (w.apply(crawl_posture_vector(), ONE), w.apply(crawl_posture_vector(),

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from bridges.simworld import SimWorld
-from crawld.robots.nao import joints as robot
+from crawld.robots import NAO as robot
 from crawld.tools.benches.sim import open_loop_crawl
 from crawld.config import Config
 
@@ -15,7 +15,7 @@ from crawld.config import Config
 def _crawl(elbow_lift: float, seconds: float = 10.0) -> tuple[np.ndarray, float]:
     w = SimWorld(Config(), seed=0)
     try:
-        one, max_roll = np.ones(robot.N_JOINTS), 0.0
+        one, max_roll = np.ones(robot.n_joints), 0.0
         for q in open_loop_crawl(round(seconds * 100), 0.01, elbow_lift):
             w.apply(q, one)
             w.step(0.01)

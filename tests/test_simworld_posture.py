@@ -11,7 +11,7 @@ import pytest
 
 from bridges.sim import make_world
 from bridges.simworld import SimWorld, crawl_posture_vector
-from crawld.robots.nao import joints as robot
+from crawld.robots import NAO as robot
 from crawld.config import Config
 from crawld.robots.nao.posture import CRAWL_LEFT, HEAD
 from crawld.link.protocol import CONTACT_BITS
@@ -32,13 +32,13 @@ def world():
 
 def test_crawl_posture_vector_mirrors_the_left_side_through_the_robot_table():
     q = crawl_posture_vector()
-    assert q.shape == (robot.N_JOINTS,)
+    assert q.shape == (robot.n_joints,)
     for name, value in {**{"L" + k: v for k, v in CRAWL_LEFT.items()}, **HEAD}.items():
-        assert q[robot.INDEX[name]] == pytest.approx(value)
-    assert q[robot.INDEX["RHipRoll"]] == -CRAWL_LEFT["HipRoll"]
-    assert q[robot.INDEX["RElbowRoll"]] == -CRAWL_LEFT["ElbowRoll"]
-    assert q[robot.INDEX["RHipPitch"]] == CRAWL_LEFT["HipPitch"]
-    assert np.all(q >= robot.LOWER) and np.all(q <= robot.UPPER)
+        assert q[robot.index[name]] == pytest.approx(value)
+    assert q[robot.index["RHipRoll"]] == -CRAWL_LEFT["HipRoll"]
+    assert q[robot.index["RElbowRoll"]] == -CRAWL_LEFT["ElbowRoll"]
+    assert q[robot.index["RHipPitch"]] == CRAWL_LEFT["HipPitch"]
+    assert np.all(q >= robot.lower) and np.all(q <= robot.upper)
 
 
 @pytest.mark.slow
@@ -47,7 +47,7 @@ def test_crawl_posture_holds_for_10_s_on_hands_and_knees_only(engine):
     w = make_world(engine, Config(), seed=1)
     try:
         start, _ = w.torso_pose()
-        q, one = crawl_posture_vector(), np.ones(robot.N_JOINTS)
+        q, one = crawl_posture_vector(), np.ones(robot.n_joints)
         max_roll = 0.0
         for _ in range(1000):
             w.apply(q, one)

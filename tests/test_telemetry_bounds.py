@@ -9,7 +9,8 @@ import os
 
 import numpy as np
 
-from crawld.robots.nao import joints as nao
+from crawld.robots import NAO as nao
+from crawld.telemetry import sink
 from crawld.telemetry import stream as tm
 from crawld.config import TelemetryConfig
 from crawld.telemetry.report import read
@@ -49,7 +50,7 @@ def test_default_entity_set_logs_the_model_every_nth_logged_tick_and_the_rest_ev
     got = read(path, [unviewed])[unviewed]
     np.testing.assert_array_equal(got.tick, logged[::m])
     src = list(synthetic_records(n))
-    i = nao.INDEX["LKneePitch"]
+    i = nao.index["LKneePitch"]
     np.testing.assert_allclose(got.v, [[src[k].q_target[i], src[k].q_meas[i]] for k in logged[::m]])
 
 
@@ -76,7 +77,7 @@ def test_footer_none_leaves_a_readable_file_that_add_footer_completes(tmp_path):
     v = verify(path)
     assert v.returncode != 0 and "footer" in v.stderr.lower()
     assert read(path, [tm.CPG_X])[tm.CPG_X].tick.size == 300  # the data is all there
-    assert tm.add_footer(str(path))
+    assert sink.add_footer(str(path))
     assert verify(path).returncode == 0
     np.testing.assert_array_equal(read(path, [tm.CPG_X])[tm.CPG_X].tick, np.arange(300))
 

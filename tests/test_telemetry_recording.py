@@ -12,7 +12,9 @@ import threading
 import numpy as np
 import pytest
 
-from crawld.robots.nao import joints as nao
+from crawld.core import gaits
+from crawld.robots import NAO as nao
+from crawld.telemetry import sink
 from crawld.telemetry import stream as tm
 from crawld.config import TelemetryConfig
 from crawld.telemetry.report import read
@@ -37,9 +39,9 @@ def synthetic_records(n: int, rate_hz: float = 100.0, f: float = 0.8, speed: flo
         t = k / rate_hz
         ph = 2 * math.pi * f * t - lag
         cx, cy = np.cos(ph), -np.sin(ph)
-        q = np.zeros(nao.N_JOINTS)
-        for i, limb in enumerate(nao.LIMBS):
-            q[nao.INDEX[nao.MAIN_JOINT[limb]]] = 0.2 * cx[i]
+        q = np.zeros(nao.n_joints)
+        for i, limb in enumerate(gaits.LIMBS):
+            q[nao.index[nao.main_joint[limb]]] = 0.2 * cx[i]
         imu = np.array([0.05 * math.sin(ph[0]), 0.5 + 0.04 * math.cos(ph[0]), heading])
         imu += noise * rng.standard_normal(3)
         pose = np.array([x, y, 0.25, 0.0, 0.0, math.sin(heading / 2), math.cos(heading / 2)])
@@ -95,7 +97,7 @@ def test_joint_transforms_turn_each_urdf_joint_by_its_measured_angle(tmp_path):
     n = 90
     record(path, n)
     src = list(synthetic_records(n))
-    j = nao.INDEX["LShoulderPitch"]
+    j = nao.index["LShoulderPitch"]
     data = read(path, [tm.JOINT_TF.format(joint="LShoulderPitch")])
     quat = data[tm.JOINT_TF.format(joint="LShoulderPitch")].v[:, 3:7]  # translation, then xyzw
     # the mini URDF's LShoulderPitch turns about +y with no origin rotation
@@ -110,7 +112,7 @@ def test_targets_and_measured_angles_of_every_joint_are_recorded(tmp_path):
     src = list(synthetic_records(40))
     e = tm.JOINT.format(joint="RHipPitch")
     got = read(path, [e])[e].v
-    i = nao.INDEX["RHipPitch"]
+    i = nao.index["RHipPitch"]
     np.testing.assert_allclose(got[:, 0], [r.q_target[i] for r in src])
     np.testing.assert_allclose(got[:, 1], [r.q_meas[i] for r in src])
 
@@ -164,14 +166,14 @@ def test_missing_urdf_still_records_everything_but_the_model(tmp_path):
     assert verify(path).returncode == 0
 
 
-@pytest.mark.skipif(not os.path.isfile(nao.urdf_path()), reason="robot URDF not generated yet")
+@pytest.mark.skipif(not os.path.isfile(nao.urdf), reason="robot URDF not generated yet")
 def test_default_model_is_the_robot_description_with_every_joint_animated(tmp_path):
     path = tmp_path / "nao.rrd"
     record(path, 10, urdf="")
     from rerun.urdf import UrdfTree
 
-    tree = UrdfTree.from_file_path(nao.urdf_path())
-    moving = [j.name for j in tree.joints() if j.joint_type != "fixed" and j.name in nao.INDEX]
+    tree = UrdfTree.from_file_path(nao.urdf)
+    moving = [j.name for j in tree.joints() if j.joint_type != "fixed" and j.name in nao.index]
     assert len(moving) >= 20
     data = read(path, [tm.JOINT_TF.format(joint=j) for j in moving])
     assert sorted(k.rsplit("/", 1)[1] for k in data) == sorted(moving)
@@ -205,12 +207,12 @@ def test_save_into_a_missing_directory_is_refused_naming_it(tmp_path):
 
 @pytest.mark.parametrize("spec, kind, target", [
     ("off", "off", ""), (" serve ", "serve", ""), ("spawn", "spawn", ""),
-    ("connect", "connect", tm.DEFAULT_CONNECT),
+    ("connect", "connect", sink.DEFAULT_CONNECT),
     ("connect=rerun+http://127.0.0.1:9877/proxy", "connect", "rerun+http://127.0.0.1:9877/proxy"),
     ("save=run.rrd", "save", "run.rrd"),
 ])
 def test_valid_specs_parse_to_kind_and_target(spec, kind, target):
-    assert tm.parse_spec(spec) == (kind, target)
+    assert sink.parse_spec(spec) == (kind, target)
 
 
 def test_serve_gives_a_web_viewer_url_and_a_grpc_endpoint_a_rerun_client_streams_from(tmp_path):

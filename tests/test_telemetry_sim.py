@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from crawld.robots.nao import joints as nao
+from crawld.core import gaits
 from crawld.telemetry import stream as tm
 from crawld.config import TelemetryConfig
 from crawld.telemetry.report import read
@@ -46,7 +46,7 @@ def test_sim_recording_verifies_and_has_every_logged_tick_of_cpg_joints_and_atti
         assert e in data, e
         assert len(data[e].tick) == math.ceil(math.ceil(ticks / DECIMATION) / m), e
         assert np.all(np.diff(data[e].tick) == DECIMATION * m), e
-    assert data[tm.CPG_X].v.shape[1] == len(nao.LIMBS)
+    assert data[tm.CPG_X].v.shape[1] == len(gaits.LIMBS)
     assert np.ptp(data[tm.CPG_X].v[-100:, 0]) > 1.0  # the CPG oscillates in the recording
 
 

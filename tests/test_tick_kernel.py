@@ -1,4 +1,4 @@
-"""The compiled crawling tick (crawld.tick) computes what the readable functions define:
+"""The compiled crawling tick (crawld.core.tick) computes what the readable functions define:
 extended.measured_x, extended.joint_targets, the engage blend and safety.limit. Bit for bit,
 except that eq 8's exponential is libm's in the kernel and NumPy's own SIMD exp in the readable
 map (they differ by one ulp for a few per cent of arguments on an AVX-512 machine): with the
@@ -13,11 +13,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from crawld.core import extended, safety, tick
-from crawld.robots.nao import posture, joints as robot
+from crawld.robots import NAO as robot
 from crawld.config import ExtendedConfig
 
-N = robot.N_JOINTS
-JOINTS = tick.joint_index()
+N = robot.n_joints
+JOINTS = robot.map_index
 DT = 0.01
 
 cells = st.lists(st.floats(-2.0, 2.0), min_size=4, max_size=4).map(np.array)
@@ -45,7 +45,7 @@ def ticks(draw, gaussians: bool = True):
     q_prev."""
     return dict(
         x=draw(cells), y=draw(cells),
-        posture=posture.crawl() + draw(joint_vectors) * 0.2,
+        posture=robot.crawl() + draw(joint_vectors) * 0.2,
         cfg=draw(extended_configs(gaussians)), omega=draw(st.floats(0.01, 40.0)),
         mu=draw(st.floats(0.1, 4.0)), al=draw(st.floats(0.0, 0.25)), ar=draw(st.floats(0.0, 0.25)),
         stride=(draw(st.floats(0.0, 1.0)), draw(st.floats(0.0, 1.0))),
@@ -56,17 +56,17 @@ def ticks(draw, gaussians: bool = True):
 
 def readable(t) -> np.ndarray:
     """The tick as controller.py computed it before the kernel: pure functions in NumPy."""
-    q = extended.joint_targets(t["x"], t["y"], t["posture"], t["cfg"], t["omega"], t["mu"],
+    q = extended.joint_targets(robot, t["x"], t["y"], t["posture"], t["cfg"], t["omega"], t["mu"],
                                t["al"], t["ar"], t["stride"], t["sweep"])
     q = t["posture"] + t["engage"] * (q - t["posture"])
-    return safety.limit(q, t["q_prev"], safety.slew_step(DT, t["scale"]))
+    return safety.limit(robot, q, t["q_prev"], safety.slew_step(robot, DT, t["scale"]))
 
 
 def compiled(t) -> np.ndarray:
     out = np.full(N, np.nan)
     tick.crawl_command(t["x"], t["y"], t["posture"], tick.map_params(t["cfg"]), JOINTS,
                        t["omega"], t["mu"], t["al"], t["ar"], *t["stride"], t["sweep"], t["engage"],
-                       t["q_prev"], safety.slew_step(DT, t["scale"]), robot.LOWER, robot.UPPER,
+                       t["q_prev"], safety.slew_step(robot, DT, t["scale"]), robot.lower, robot.upper,
                        out)
     return out
 
@@ -91,10 +91,10 @@ def test_kernel_matches_readable_map_to_an_ulp_of_the_exponential(t):
 @given(ticks())
 def test_kernel_never_leaves_the_joint_range_or_the_slew_limit(t):
     q = compiled(t)
-    assert np.all(q >= robot.LOWER) and np.all(q <= robot.UPPER)
-    inside = (t["q_prev"] >= robot.LOWER) & (t["q_prev"] <= robot.UPPER)  # else: back into it
+    assert np.all(q >= robot.lower) and np.all(q <= robot.upper)
+    inside = (t["q_prev"] >= robot.lower) & (t["q_prev"] <= robot.upper)  # else: back into it
     step = np.abs(q - t["q_prev"])[inside]
-    assert np.all(step <= safety.slew_step(DT, t["scale"])[inside] + 1e-12)
+    assert np.all(step <= safety.slew_step(robot, DT, t["scale"])[inside] + 1e-12)
 
 
 @settings(max_examples=300, deadline=None)
@@ -102,35 +102,35 @@ def test_kernel_never_leaves_the_joint_range_or_the_slew_limit(t):
        st.floats(0.0, 1.0), extended_configs())
 def test_kernel_measured_x_matches_readable_bit_for_bit(q, kl, kr, sa, ha, cfg):
     cfg = cfg.model_copy(update={"shoulder_amp": sa, "hip_amp": ha})  # 0 included: the 1e-6 floor
-    p = posture.crawl()
+    p = robot.crawl()
     out = np.full(4, np.nan)
     tick.measured_x(q, p, tick.map_params(cfg), JOINTS, kl, kr, out)
-    assert same_bits(out, extended.measured_x(q, p, cfg, (kl, kr)))
+    assert same_bits(out, extended.measured_x(robot, q, p, cfg, (kl, kr)))
 
 
 @settings(max_examples=300, deadline=None)
 @given(joint_vectors, joint_vectors, st.floats(0.001, 1.0))
 def test_kernel_limit_matches_safety_limit_bit_for_bit(q_new, q_prev, scale):
-    step = safety.slew_step(DT, scale)
+    step = safety.slew_step(robot, DT, scale)
     out = np.full(N, np.nan)
-    tick.limit(q_new, q_prev, step, robot.LOWER, robot.UPPER, out)
-    assert same_bits(out, safety.limit(q_new, q_prev, step))
+    tick.limit(q_new, q_prev, step, robot.lower, robot.upper, out)
+    assert same_bits(out, safety.limit(robot, q_new, q_prev, step))
 
 
 def test_a_nan_target_stays_nan_so_the_protocol_refuses_it():
-    q_new = posture.crawl().copy()
+    q_new = robot.crawl().copy()
     q_new[3] = math.nan
     out = np.zeros(N)
-    tick.limit(q_new, posture.crawl(), safety.slew_step(DT, 1.0), robot.LOWER, robot.UPPER, out)
-    assert math.isnan(out[3]) and np.isnan(safety.limit(q_new, posture.crawl(),
-                                                        safety.slew_step(DT, 1.0))[3])
+    tick.limit(q_new, robot.crawl(), safety.slew_step(robot, DT, 1.0), robot.lower, robot.upper, out)
+    assert math.isnan(out[3]) and np.isnan(safety.limit(robot, q_new, robot.crawl(),
+                                                        safety.slew_step(robot, DT, 1.0))[3])
 
 
 def test_the_defaults_crawl_through_the_kernel_as_through_the_readable_map():
     """A whole default gait cycle on the unit circle, the engage ramp included."""
-    t = dict(posture=posture.crawl(), cfg=ExtendedConfig(), omega=13.734, mu=1.0, al=0.141,
+    t = dict(posture=robot.crawl(), cfg=ExtendedConfig(), omega=13.734, mu=1.0, al=0.141,
              ar=0.141, stride=(1.0, 1.0), sweep=0.0, scale=1.0)
-    q_prev = posture.crawl().copy()
+    q_prev = robot.crawl().copy()
     for k, theta in enumerate(np.linspace(0, 2 * math.pi, 200)):
         phases = theta + np.array([0.0, math.pi, math.pi, 0.0])
         t.update(x=np.cos(phases), y=np.sin(phases), engage=min(1.0, k / 100), q_prev=q_prev)
@@ -140,7 +140,7 @@ def test_the_defaults_crawl_through_the_kernel_as_through_the_readable_map():
 
 
 def test_buffers_never_hand_out_the_array_the_tick_reads_as_q_prev():
-    b = tick.Buffers()
+    b = tick.Buffers(robot.n_joints)
     first = b.other_than(None)
     second = b.other_than(first)
     assert second is not first and b.other_than(second) is first

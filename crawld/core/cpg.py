@@ -1,7 +1,7 @@
 """The CPG: four modified Hopf cells (eq 1–6) with the sensory feedback of eq 7. Pure: no I/O,
 no clock; the caller says how much time passes.
 
-Equations (cell i, cells in crawld.robot.LIMBS order LArm, RArm, LLeg, RLeg):
+Equations (cell i, cells in crawld.core.gaits.LIMBS order LArm, RArm, LLeg, RLeg):
 
     ẋ_i = a(μ_i − r_i²)x_i − ω_i y_i + f1                                   (eq 4)
     ẏ_i = b(μ_i − r_i²)y_i + ω_i x_i + Σ_j (ky_ij y_j + kx_ij x_j) + f2      (eq 5)
@@ -12,7 +12,7 @@ Readings taken where the paper is ambiguous (details in docs/cpg.md):
 - The sigmoid steepness is f in eq 3/6 and c in Fig 6: one parameter `c`. It is evaluated as
   ½(1 ± tanh(c·y/2)), which equals 1/(1 + e^(∓c y)) and cannot overflow at c = 100.
 - "r = 2.0" in Fig 6 is read as a typo: r is the radius, fixed by μ (√μ = 1).
-- Coupling: eq 5's k_ij y_j generalised with kx for lags other than 0/180° (crawld.gaits).
+- Coupling: eq 5's k_ij y_j generalised with kx for lags other than 0/180° (crawld.core.gaits).
 - "contralateral" in eq 7's stop transition is read as the left/right counterpart.
 
 Sign conventions: y > 0 is stance (ω → ω_stance), y < 0 swing (ω → ω_swing); x = +1 is the
@@ -42,13 +42,13 @@ from numba import njit
 
 from crawld.core import gaits
 from crawld.config import CpgConfig, FeedbackConfig
-from crawld.robots.nao.joints import LIMBS
+from crawld.core.gaits import LIMBS
 
 N_CELLS = 4
 # numba freezes globals into its cache and does not see changes in other files (numba#1833),
 # so the kernels live in this one file and the cell order they assume is checked here.
 if LIMBS != ("LArm", "RArm", "LLeg", "RLeg"):
-    raise RuntimeError(f"crawld.cpg assumes LIMBS = LArm, RArm, LLeg, RLeg, got {LIMBS}")
+    raise RuntimeError(f"crawld.core.cpg assumes LIMBS = LArm, RArm, LLeg, RLeg, got {LIMBS}")
 # eq 7's y_opp: the left/right counterpart, half a period away in the crawl.
 OPP = np.array([1, 0, 3, 2], dtype=np.int64)  # LArm↔RArm, LLeg↔RLeg
 
@@ -195,7 +195,7 @@ class Cpg:
         self._mu[:] = m
 
     def set_coupling(self, kx, ky) -> None:
-        """Replace the coupling matrices (see crawld.gaits), e.g. a blend of two presets."""
+        """Replace the coupling matrices (see crawld.core.gaits), e.g. a blend of two presets."""
         self._kx = _mat4("kx", kx)
         self._ky = _mat4("ky", ky)
 

@@ -15,18 +15,13 @@ import math
 
 import numpy as np
 
-from crawld.robots.nao import joints as robot
 from crawld.config import ExtendedConfig
 
-_I = robot.INDEX
 ARM = [0, 1]  # cells LArm, RArm
 LEG = [2, 3]  # cells LLeg, RLeg
-SHOULDER_PITCH = np.array([_I["LShoulderPitch"], _I["RShoulderPitch"]])
-HIP_PITCH = np.array([_I["LHipPitch"], _I["RHipPitch"]])
-ELBOW_ROLL = np.array([_I["LElbowRoll"], _I["RElbowRoll"]])
-SHOULDER_ROLL = np.array([_I["LShoulderRoll"], _I["RShoulderRoll"]])
-HIP_ROLL = np.array([_I["LHipRoll"], _I["RHipRoll"]])
-KNEE_PITCH = np.array([_I["LKneePitch"], _I["RKneePitch"]])
+# (L, R) rows of a robot's map_index for each joint role (crawld.robots.ROLES)
+SHOULDER_PITCH, HIP_PITCH, ELBOW_ROLL = slice(0, 2), slice(2, 4), slice(4, 6)
+SHOULDER_ROLL, HIP_ROLL, KNEE_PITCH = slice(6, 8), slice(8, 10), slice(10, 12)
 SIDE = np.array([1.0, -1.0])  # left/right mirror of roll joints: + is outward on both sides
 
 
@@ -50,6 +45,7 @@ def roll_signal(x: np.ndarray, y: np.ndarray, phase: str, mu: float = 1.0) -> np
 
 
 def joint_targets(
+    robot,
     x: np.ndarray,
     y: np.ndarray,
     posture: np.ndarray,
@@ -61,27 +57,31 @@ def joint_targets(
     stride: tuple[float, float] = (1.0, 1.0),
     sweep: float = 0.0,
 ) -> np.ndarray:
-    """Body-order joint targets (rad) for cell states x, y (order LArm, RArm, LLeg, RLeg).
+    """Body-order joint targets (rad) for cell states x, y (order LArm, RArm, LLeg, RLeg) of
+    robot (a crawld.robots.Robot: which joints play each role, their range).
     al, ar: hip-roll amplitudes (eq 9; default cfg.hip_roll_amp); stride: (left, right)
     multipliers of the pitch strokes (the `stride` turning method); sweep: rad of ShoulderRoll
     per unit x on both arms in the same sense (+ = left), so the hands sweep sideways in stance
-    and turn the body (the steering loop's actuator in the slow crawl, crawld.turning)."""
+    and turn the body (the steering loop's actuator in the slow crawl, crawld.core.turning)."""
     q = posture.copy()
+    m = robot.map_index
+    sp, hp, er = m[SHOULDER_PITCH], m[HIP_PITCH], m[ELBOW_ROLL]
+    sr, hr, kp = m[SHOULDER_ROLL], m[HIP_ROLL], m[KNEE_PITCH]
     k = np.asarray(stride, dtype=float)
-    q[SHOULDER_PITCH] = posture[SHOULDER_PITCH] - cfg.shoulder_amp * k * x[ARM]
-    q[HIP_PITCH] = posture[HIP_PITCH] - cfg.hip_amp * k * x[LEG]
+    q[sp] = posture[sp] - cfg.shoulder_amp * k * x[ARM]
+    q[hp] = posture[hp] - cfg.hip_amp * k * x[LEG]
     lift = cfg.elbow_gain * elbow_gaussian(y[ARM], omega_swing, mu, cfg.gamma, cfg.tau)
-    q[ELBOW_ROLL] = posture[ELBOW_ROLL] - SIDE * lift  # L bends negative, R positive
-    q[SHOULDER_ROLL] = posture[SHOULDER_ROLL] + SIDE * cfg.shoulder_roll_amp * roll_signal(
+    q[er] = posture[er] - SIDE * lift  # L bends negative, R positive
+    q[sr] = posture[sr] + SIDE * cfg.shoulder_roll_amp * roll_signal(
         x[ARM], y[ARM], cfg.shoulder_roll_phase, mu) + sweep * x[ARM] / math.sqrt(mu)
     a = np.array([cfg.hip_roll_amp if al is None else al, cfg.hip_roll_amp if ar is None else ar])
-    q[HIP_ROLL] = posture[HIP_ROLL] + SIDE * a * roll_signal(x[LEG], y[LEG], cfg.hip_roll_phase, mu)
+    q[hr] = posture[hr] + SIDE * a * roll_signal(x[LEG], y[LEG], cfg.hip_roll_phase, mu)
     if cfg.knee_lift_roll or cfg.knee_lift_knee:
         knee = knee_lift(y[LEG], omega_swing, mu, cfg.knee_lift_tau)
-        q[HIP_ROLL] += SIDE * cfg.knee_lift_roll * knee  # abduct: outward on both sides
-        q[KNEE_PITCH] += cfg.knee_lift_knee * knee  # shin folded up (HipPitch left alone:
+        q[hr] += SIDE * cfg.knee_lift_roll * knee  # abduct: outward on both sides
+        q[kp] += cfg.knee_lift_knee * knee  # shin folded up (HipPitch left alone:
         # measured_x reads it back as the leg cell's x for eq 7)
-    return robot.clip_to_limits(q)
+    return robot.clip(q)
 
 
 def knee_lift(y: np.ndarray, omega: float, mu: float, tau: float) -> np.ndarray:
@@ -91,11 +91,12 @@ def knee_lift(y: np.ndarray, omega: float, mu: float, tau: float) -> np.ndarray:
     return elbow_gaussian(y, omega, mu, 1.0, tau)
 
 
-def measured_x(q_meas: np.ndarray, posture: np.ndarray, cfg: ExtendedConfig,
+def measured_x(robot, q_meas: np.ndarray, posture: np.ndarray, cfg: ExtendedConfig,
                stride: tuple[float, float] = (1.0, 1.0)) -> np.ndarray:
     """Invert the pitch map: the cells' x as read from the measured main-joint angles (eq 7
     "x_i obtained via the angle sensor")."""
     k = np.asarray(stride, dtype=float)
-    xa = (posture[SHOULDER_PITCH] - q_meas[SHOULDER_PITCH]) / np.maximum(cfg.shoulder_amp * k, 1e-6)
-    xl = (posture[HIP_PITCH] - q_meas[HIP_PITCH]) / np.maximum(cfg.hip_amp * k, 1e-6)
+    sp, hp = robot.map_index[SHOULDER_PITCH], robot.map_index[HIP_PITCH]
+    xa = (posture[sp] - q_meas[sp]) / np.maximum(cfg.shoulder_amp * k, 1e-6)
+    xl = (posture[hp] - q_meas[hp]) / np.maximum(cfg.hip_amp * k, 1e-6)
     return np.array([xa[0], xa[1], xl[0], xl[1]])

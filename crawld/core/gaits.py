@@ -24,7 +24,9 @@ import math
 
 import numpy as np
 
-from crawld.robots.nao.joints import LIMBS
+# The four CPG cells in the paper's order (Fig 2); a robot maps each to its joints
+# (crawld.robots.Robot.main_joint, map_index).
+LIMBS: tuple[str, ...] = ("LArm", "RArm", "LLeg", "RLeg")
 
 # Lag of each limb behind LArm, degrees (LArm is 0).
 LAGS: dict[str, dict[str, float]] = {

@@ -166,6 +166,35 @@ def cycle_period(omega_stance: float, omega_swing: float, speed: float) -> float
     return math.pi / (omega_stance * s) + math.pi / (omega_swing * s)
 
 
+class GaitCycle:
+    """The gait cycle, s, as the CPG runs it: the time between LArm's stance onsets (its y
+    crossing 0 upward; feedback stretches the cycle eq 6 alone predicts), eq 6's period until
+    two onsets have been seen or while the CPG stands still."""
+
+    def __init__(self):
+        self.t, self.y0, self.onset, self.period = 0.0, 0.0, None, None
+        self.new = False  # did the last update start a cycle?
+
+    def update(self, dt: float, y_larm: float, speed: float, omega_stance: float,
+               omega_swing: float) -> float:
+        self.t += dt
+        self.new = self.y0 <= 0.0 < y_larm and speed > 0
+        if self.new:
+            if self.onset is not None:
+                self.period = self.t - self.onset
+            self.onset = self.t
+        self.y0 = y_larm
+        if self.period is None or speed <= 0:
+            return cycle_period(omega_stance, omega_swing, speed)
+        return self.period
+
+
+def window_s(period: float, cfg: ImuConfig) -> float:
+    """The span of the heading means: whole gait cycles, at least imu.window_cycles of them and
+    at least imu.window_min_s (a fast crawl lurches: one short cycle is too noisy)."""
+    return period * max(cfg.window_cycles, math.ceil(cfg.window_min_s / period - 1e-9))
+
+
 class HeadingEstimator:
     """Integrated heading (rad) and its cycle means, from bias-corrected gyro samples."""
 

@@ -1,7 +1,7 @@
 """Gait analysis over recorded CPG outputs: swing onsets, period, duty factor, phase lags.
 
 Pure functions over arrays. A swing onset is y crossing 0 downward (stance y ≥ 0 → swing
-y < 0, crawld.cpg's convention), located by linear interpolation between samples. Lags are
+y < 0, crawld.core.cpg's convention), located by linear interpolation between samples. Lags are
 how much later (in degrees of LArm's cycle) each limb starts its swing than LArm, in [0, 360).
 Functions return NaN (or an empty result) when the record holds too few cycles.
 """
@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from crawld.robots.nao.joints import LIMBS
+from crawld.core.gaits import LIMBS
 
 
 def _crossings(t: np.ndarray, y: np.ndarray, down: bool) -> np.ndarray:

@@ -6,20 +6,20 @@ import math
 
 import numpy as np
 
-from crawld.robots.nao import joints as robot
 from crawld.config import SafetyConfig
 
 
-def slew_step(dt: float, scale: float) -> np.ndarray:
-    """Largest per-tick change of each joint target: a fraction of NAO's max joint speed."""
-    return robot.VELOCITY * scale * dt
+def slew_step(robot, dt: float, scale: float) -> np.ndarray:
+    """Largest per-tick change of each joint target: a fraction of the robot's max joint speed
+    (robot: a crawld.robots.Robot, as every robot-specific argument of the core)."""
+    return robot.velocity * scale * dt
 
 
-def limit(q_new: np.ndarray, q_prev: np.ndarray, max_step: np.ndarray) -> np.ndarray:
-    """q_new moved at most max_step from q_prev, then clipped into NAO's joint range.
+def limit(robot, q_new: np.ndarray, q_prev: np.ndarray, max_step: np.ndarray) -> np.ndarray:
+    """q_new moved at most max_step from q_prev, then clipped into the robot's joint range.
     (minimum/maximum rather than np.clip: a quarter of the cost on 26 values, every tick.)"""
     step = np.minimum(np.maximum(q_new - q_prev, -max_step), max_step)
-    return np.minimum(np.maximum(q_prev + step, robot.LOWER), robot.UPPER)
+    return np.minimum(np.maximum(q_prev + step, robot.lower), robot.upper)
 
 
 def up_vector(imu_angle) -> np.ndarray:

@@ -2,7 +2,7 @@
 
 turn ∈ [−1, 1] → yaw-rate set-point r = turn × max_rate_dps(speed). The set-point is integrated
 into a reference heading, and a PI law on the heading error (plus a feed-forward of r) gives
-the turn effort u that crawld.turning.allocate turns into Al/Ar and stride asymmetry. At turn 0
+the turn effort u that crawld.core.turning.allocate turns into Al/Ar and stride asymmetry. At turn 0
 the reference stands still: the loop holds the heading the robot had when the command (or
 `start`) was given, so the yaw of the crawl's start-up is steered out too.
 Headings are the estimator's means over one gait cycle, so the crawl's own yaw oscillation is

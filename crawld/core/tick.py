@@ -1,7 +1,7 @@
 """The crawling tick compiled: measured x (eq 7), the extended map (Fig 4 right, eq 8), the
 `engage` blend, NAO's joint range and the slew limit, written into preallocated arrays.
 
-The readable reference is crawld.extended (joint_targets, measured_x) and crawld.safety
+The readable reference is crawld.core.extended (joint_targets, measured_x) and crawld.core.safety
 (limit, slew_step); tests/test_tick_kernel.py checks these kernels against them over random
 cell states, postures, Al/Ar, strides and knee-lift settings. They agree bit for bit except
 where eq 8's exponential enters: NumPy evaluates np.exp on arrays with its own SIMD code
@@ -16,8 +16,8 @@ the cost, so arguments are grouped: constants of the map in one float64 array, j
 one int64 array, the per-joint vectors passed as they are.
 
 numba freezes globals into its cache and does not see changes in other files (numba#1833), so
-nothing here reads crawld.robot or crawld.config inside a kernel: joint indices, limits and
-parameters are arguments, built by `Layout` / `map_params` from those modules at run time.
+nothing here reads a robot or crawld.config inside a kernel: joint indices (the robot's
+map_index), limits and parameters are arguments, built from them at run time (`map_params`).
 """
 
 from __future__ import annotations
@@ -27,23 +27,16 @@ import math
 import numpy as np
 from numba import njit
 
-from crawld.robots.nao import joints as robot
 from crawld.config import ExtendedConfig
 
-# Rows of the joint-index array (L then R of each pair), built by `joint_index`.
+# Rows of a robot's map_index (L then R of each of crawld.robots.ROLES).
 SHOULDER_PITCH, HIP_PITCH, ELBOW_ROLL, SHOULDER_ROLL, HIP_ROLL, KNEE_PITCH = 0, 2, 4, 6, 8, 10
-_PAIRS = ("ShoulderPitch", "HipPitch", "ElbowRoll", "ShoulderRoll", "HipRoll", "KneePitch")
 
 # Slots of the map's parameter array, built by `map_params`.
 (P_SHOULDER_AMP, P_HIP_AMP, P_GAMMA, P_TAU, P_ELBOW_GAIN, P_SHOULDER_ROLL_AMP,
  P_SHOULDER_ROLL_PHASE, P_HIP_ROLL_PHASE, P_KNEE_LIFT_ROLL, P_KNEE_LIFT_KNEE,
  P_KNEE_LIFT_TAU) = range(11)
 PHASES = {"swing": 0.0, "x": 1.0, "y": 2.0}  # extended.roll_signal's phases, as numbers
-
-
-def joint_index() -> np.ndarray:
-    """Body-order indices of the joints the map drives: L and R of each of _PAIRS."""
-    return np.array([robot.INDEX[s + j] for j in _PAIRS for s in "LR"], dtype=np.int64)
 
 
 def map_params(cfg: ExtendedConfig) -> np.ndarray:
@@ -132,7 +125,7 @@ def crawl_command(x, y, posture, p, idx, omega, mu, al, ar, k_left, k_right, swe
             j = idx[KNEE_PITCH + s]
             out[j] += p[P_KNEE_LIFT_KNEE] * knee
     for j in range(n):
-        qj = _min(_max(out[j], lower[j]), upper[j])  # robot.clip_to_limits
+        qj = _min(_max(out[j], lower[j]), upper[j])  # robot.clip
         qj = posture[j] + engage * (qj - posture[j])
         step = _min(_max(qj - q_prev[j], -max_step[j]), max_step[j])  # safety.limit
         out[j] = _min(_max(q_prev[j] + step, lower[j]), upper[j])
@@ -146,22 +139,23 @@ def limit(q_new, q_prev, max_step, lower, upper, out):
         out[j] = _min(_max(q_prev[j] + step, lower[j]), upper[j])
 
 
-def warm_up(posture: np.ndarray, p: np.ndarray, idx: np.ndarray) -> None:
+def warm_up(posture: np.ndarray, p: np.ndarray, idx: np.ndarray, lower: np.ndarray,
+            upper: np.ndarray) -> None:
     """Compile, or load from numba's cache, every kernel now: the first crawling tick must not
-    wait seconds for it (as crawld.cpg.Cpg does for the CPG). Touches no state."""
+    wait seconds for it (as crawld.core.cpg.Cpg does for the CPG). Touches no state."""
     n = posture.shape[0]
     out, x = np.zeros(n), np.zeros(4)
     measured_x(posture, posture, p, idx, 1.0, 1.0, x)
     crawl_command(x, x, posture, p, idx, 1.0, 1.0, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0, posture, out,
-                  robot.LOWER, robot.UPPER, out)
-    limit(posture, posture, out, robot.LOWER, robot.UPPER, out)
+                  lower, upper, out)
+    limit(posture, posture, out, lower, upper, out)
 
 
 class Buffers:
     """Two preallocated command vectors used in turn, so the array a tick returns is never the
     one the next tick reads as q_prev and writes (a caller may keep the last two)."""
 
-    def __init__(self, n: int = robot.N_JOINTS):
+    def __init__(self, n: int):
         self._a, self._b = np.zeros(n), np.zeros(n)
 
     def other_than(self, q_prev: np.ndarray) -> np.ndarray:

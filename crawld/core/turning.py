@@ -4,7 +4,7 @@ amplitudes Al, Ar and per-side stride factors. Pure.
 Open loop (`turn.control = "open"`, the paper's): turn ∈ [−1, 1] is the effort, by
 `turn.method`: `hiproll` — different hip-roll amplitudes on the two sides (eq 9); `stride` —
 shorter pitch strokes (ShoulderPitch, HipPitch) on the inner side; `both` — the two together.
-Closed loop (crawld.steering): the effort |u| ≤ 1 moves Al/Ar, and beyond 1 the inner strokes
+Closed loop (crawld.core.steering): the effort |u| ≤ 1 moves Al/Ar, and beyond 1 the inner strokes
 shorten as well, where hip roll alone cannot reach the rate; in the slow crawl, which neither
 turns, the arms also sweep sideways in stance (`allocate`).
 docs/gait.md has the measured turn rates of each.

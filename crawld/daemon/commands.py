@@ -73,7 +73,7 @@ def vx_range(limits: CommandConfig) -> tuple[float, float]:
 def velocity(raw: bytes, limits: CommandConfig, turn: TurnConfig) -> tuple[float, float]:
     """cmd/vel JSON {"vx": m/s, "wz": rad/s} (ROS cmd_vel: x forward, z up, CCW +) → (speed,
     turn, vx, wz): vx through the measured speed curve, wz as a fraction of the yaw-rate set-point's range at that speed
-    (crawld.steering). Outside what the gait reaches: refused, naming the range."""
+    (crawld.core.steering). Outside what the gait reaches: refused, naming the range."""
     from crawld.core.steering import max_rate_dps
 
     if not raw or len(raw) > MAX_PAYLOAD:

@@ -15,10 +15,11 @@ import math
 
 import numpy as np
 
-from crawld.core import gaits, safety, tick, turning
-from crawld.robots.nao import posture, joints as robot
+from crawld.core import gaits, keyframes, safety, tick, turning
+from crawld import robots
+from crawld.robots import Robot
 from crawld.core.grip import GripMonitor
-from crawld.core.heading import HeadingEstimator, cycle_period
+from crawld.core.heading import GaitCycle, HeadingEstimator, window_s
 from crawld.core.steering import Steering
 from crawld.daemon.commands import CommandError
 from crawld.config import Config
@@ -33,15 +34,6 @@ FALL_RELAX_S = 1.0
 UPRIGHT_MARGIN = 0.5  # upright again only within half the fall limits (hysteresis)
 LIMP = 0.05  # stiffness at or below which a joint is treated as limp
 HELD_RAD = 1e-4  # a target moving less than this per tick is held (the gyro may learn its bias)
-# The crawl's stiffness, every tick: one read-only array (inside [0, 1] by construction).
-FULL = np.ones(robot.N_JOINTS)
-HIP_PITCH = (robot.NAMES.index("LHipPitch"), robot.NAMES.index("RHipPitch"))
-FULL.flags.writeable = False
-
-
-def _smooth(u: float) -> float:
-    u = min(1.0, max(0.0, u))
-    return u * u * (3 - 2 * u)
 
 
 def _ramp(value: float, target: float, rate: float, dt: float) -> float:
@@ -49,23 +41,16 @@ def _ramp(value: float, target: float, rate: float, dt: float) -> float:
     return min(target, value + step) if target > value else max(target, value - step)
 
 
-def _along(q0: np.ndarray, frames, t: float) -> np.ndarray:
-    """Joint targets t s into keyframes [(posture, seconds)] played from q0, easing (smoothstep)
-    from each to the next; a posture None holds the joints where the previous one left them."""
-    prev = q0
-    for q, d in frames:
-        q = prev if q is None else q
-        if t < d:
-            return prev + _smooth(t / d) * (q - prev)
-        t -= d
-        prev = q
-    return prev
-
-
 class Controller:
-    def __init__(self, cfg: Config, rng: np.random.Generator | None = None):
+    def __init__(self, cfg: Config, rng: np.random.Generator | None = None,
+                 robot: Robot | None = None):
+        """robot: the one to drive (default: config robot.model's folder, crawld.robots)."""
         self.cfg = cfg
-        self.posture = posture.crawl()
+        self.robot = robot = robot or robots.get(cfg.robot.model)
+        self.posture = robot.crawl()
+        # the crawl's stiffness, every tick: one read-only array (inside [0, 1] by construction)
+        self._full = np.ones(robot.n_joints)
+        self._full.flags.writeable = False
         self.cpg = Cpg(cfg.cpg, cfg.feedback, rng=rng or np.random.default_rng(cfg.sim.seed))
         self.mode, self.fault = "idle", ""
         self.speed_cmd, self.turn_cmd, self.gait = 1.0, 0.0, cfg.cpg.gait
@@ -74,7 +59,7 @@ class Controller:
         self._blend = 1.0
         self.cpg.set_coupling(*self._k_to)
         self.q_cmd: np.ndarray | None = None
-        self.stiff_cmd = np.zeros(robot.N_JOINTS)
+        self.stiff_cmd = np.zeros(robot.n_joints)
         self._t_mode = 0.0  # seconds in the current mode
         self._from_q = self._from_s = None
         self._after_posture = "crawling"
@@ -83,9 +68,9 @@ class Controller:
         self.last_sensor: Sensor | None = None
         self.estimator = HeadingEstimator(cfg.imu, 1.0 / cfg.loop.rate_hz)
         self.steering = Steering(cfg.turn)
-        self._t, self._y0, self._onset, self._period = 0.0, 0.0, None, None
+        self.cycle = GaitCycle()  # LArm's stance onsets: the heading window, the grip's cycles
         self._moving = False  # did the last tick move the joint targets?
-        # The crawling tick's compiled map and limits (crawld.tick) and what it writes into.
+        # The crawling tick's compiled map and limits (crawld.core.tick) and what it writes into.
         # Its parameters are read from cfg.extended here: the config is fixed for our life.
         self._map = self._map_plain = tick.map_params(cfg.extended)
         self._posture_plain = self.posture
@@ -93,14 +78,13 @@ class Controller:
         self._map_lift = tick.map_params(cfg.extended.model_copy(update={
             "knee_lift_roll": g.lift_roll, "knee_lift_knee": g.lift_knee, "knee_lift_tau": g.lift_tau}))
         self._posture_lift = self.posture.copy()
-        self._posture_lift[list(HIP_PITCH)] = g.hip_pitch
+        self._posture_lift[robot.map_index[tick.HIP_PITCH:tick.HIP_PITCH + 2]] = g.hip_pitch
         self.grip, self.knee_lift = GripMonitor(cfg.grip), False  # knee lift on demand
-        self._new_cycle = False  # did this tick start a gait cycle (LArm)?
-        self._joints = tick.joint_index()
-        self._out = tick.Buffers()
+        self._joints = robot.map_index
+        self._out = tick.Buffers(robot.n_joints)
         self._x_meas = np.zeros(4)
         self._slew: dict = {}  # (dt, slew_scale) → safety.slew_step
-        tick.warm_up(self.posture, self._map, self._joints)
+        tick.warm_up(self.posture, self._map, self._joints, robot.lower, robot.upper)
 
     # --- state ---------------------------------------------------------------------------
     def _enter(self, mode: str, why: str) -> None:
@@ -142,9 +126,9 @@ class Controller:
     _plan_kind, _plan_frames = "", None
 
     def _plan(self) -> tuple[str, list | None]:
-        """(kind, [(posture, seconds)]) of this entry. resting: "lower" (posture.REST from hands
+        """(kind, [(posture, seconds)]) of this entry. resting: "lower" (robot.rest from hands
         and knees), "prone" (already lying on the belly: its last keyframe only), "fallen" (on a
-        side or its back: no motion, relax where it lies). posture: "getup" (posture.GETUP,
+        side or its back: no motion, relax where it lies). posture: "getup" (robot.getup,
         lying prone) or "" with None (interpolate to the crawl posture)."""
         if self._plan_for is not self._from_q:
             self._plan_for = self._from_q
@@ -152,7 +136,7 @@ class Controller:
             lying = s is not None and safety.prone(s.imu_angle, sc)
             kind, frames = "", None
             if self.mode == "resting":
-                rest = posture.timed(posture.REST, d.rest_s)
+                rest = keyframes.timed(self.robot.rest, d.rest_s)
                 if s is not None and safety.fallen(s.imu_angle, sc, lying=True):
                     kind, frames = "fallen", []
                 elif lying:
@@ -160,7 +144,7 @@ class Controller:
                 else:
                     kind, frames = "lower", rest
             elif self.mode == "posture" and lying:
-                kind, frames = "getup", posture.timed(posture.GETUP, d.getup_s)
+                kind, frames = "getup", keyframes.timed(self.robot.getup, d.getup_s)
             self._plan_kind, self._plan_frames = kind, frames
             if kind:
                 log.info("%s: %s over %.1f s", self.mode, kind, sum(f[1] for f in frames))
@@ -230,7 +214,7 @@ class Controller:
 
     # --- the tick ------------------------------------------------------------------------
     def _current_coupling(self):
-        b = _smooth(self._blend)
+        b = keyframes.smooth(self._blend)
         return tuple((1 - b) * f + b * t for f, t in zip(self._k_from, self._k_to))
 
     def sensor_lost(self) -> None:
@@ -282,10 +266,10 @@ class Controller:
         if self.mode in ("crawling", "paused"):
             # the CPG drives the joints: map, blend, range and slew in one kernel
             self._cpg_command(s, dt, max_step, out)
-            stiff = FULL
+            stiff = self._full
         else:
             q, stiff = self._targets(s, dt)
-            tick.limit(q, self.q_cmd, max_step, robot.LOWER, robot.UPPER, out)
+            tick.limit(q, self.q_cmd, max_step, self.robot.lower, self.robot.upper, out)
             stiff = np.clip(stiff, 0.0, 1.0)
         if self.mode != "crawling":  # only then may the gyro learn its bias (held joints)
             self._moving = bool(np.max(np.abs(out - self.q_cmd)) > HELD_RAD)
@@ -299,7 +283,7 @@ class Controller:
         if step is None:
             if len(self._slew) > 16:  # a few whole periods in practice; bound it anyway
                 self._slew.clear()
-            step = self._slew[key] = safety.slew_step(*key)
+            step = self._slew[key] = safety.slew_step(self.robot, *key)
         return step
 
     def _ramps(self, dt: float) -> None:
@@ -312,7 +296,7 @@ class Controller:
     def _targets(self, s: Sensor, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Joint targets and stiffness of the modes without the CPG (before the limits)."""
         cfg, t, m = self.cfg, self._t_mode, self.mode
-        ones = np.ones(robot.N_JOINTS)
+        ones = np.ones(self.robot.n_joints)
         if m == "idle":
             if np.all(s.stiffness <= LIMP):  # a limp robot may be moved by hand: follow it
                 self._from_q, self._from_s = s.q.copy(), s.stiffness.copy()
@@ -320,24 +304,24 @@ class Controller:
         if m == "posture":
             _, frames = self._plan()  # None: straight to the crawl posture; else getting up
             total = cfg.daemon.posture_s if frames is None else sum(f[1] for f in frames)
-            st = self._from_s + (ones - self._from_s) * _smooth(2 * t / cfg.daemon.posture_s)
+            st = self._from_s + (ones - self._from_s) * keyframes.smooth(2 * t / cfg.daemon.posture_s)
             if t >= total and self._calibrated(t - total):
                 self._enter(self._after_posture, "posture reached")
             if frames is None:
-                u = _smooth(t / cfg.daemon.posture_s)
+                u = keyframes.smooth(t / cfg.daemon.posture_s)
                 return self._from_q + u * (self.posture - self._from_q), st
-            return _along(self._from_q, frames, t), st
+            return keyframes.along(self._from_q, frames, t), st
         if m == "resting":
             _, frames = self._plan()  # lower to the belly (held stiffness), then relax
             lower, relax = sum(f[1] for f in frames), cfg.daemon.rest_relax_s
-            st = self._from_s * (1.0 - _smooth((t - lower) / relax))
+            st = self._from_s * (1.0 - keyframes.smooth((t - lower) / relax))
             if t >= lower + relax and not self.rested:
                 self.rested = True
                 log.info("rest complete: stiffness off")
-            return (s.q.copy() if self.rested else _along(self._from_q, frames, t)), st
+            return (s.q.copy() if self.rested else keyframes.along(self._from_q, frames, t)), st
         # fault
         if self.fault == "fallen":
-            relax = 1.0 - _smooth((t - FALL_HOLD_S) / FALL_RELAX_S)
+            relax = 1.0 - keyframes.smooth((t - FALL_HOLD_S) / FALL_RELAX_S)
             return self._from_q, self._from_s * relax
         return self._from_q, self._from_s
 
@@ -355,10 +339,10 @@ class Controller:
 
     def _cpg_command(self, s: Sensor, dt: float, max_step: np.ndarray, out: np.ndarray) -> None:
         """Crawling / paused: the CPG drives the joints, blended in by `engage`, limited into out.
-        crawld.tick's kernels compute what extended.measured_x, extended.joint_targets and
+        crawld.core.tick's kernels compute what extended.measured_x, extended.joint_targets and
         safety.limit define (tests/test_tick_kernel.py holds them to it)."""
         cfg = self.cfg
-        if (self.mode == "crawling" and self.grip.update(float(s.imu_angle[1]), self._new_cycle)
+        if (self.mode == "crawling" and self.grip.update(float(s.imu_angle[1]), self.cycle.new)
                 and not self.knee_lift):
             self._set_knee_lift(True)
         al, ar, (k_left, k_right), sweep = self._steer(dt)
@@ -371,11 +355,11 @@ class Controller:
             self.cpg.advance(dt, self.speed, x_meas)
         tick.crawl_command(self.cpg.x, self.cpg.y, self.posture, self._map, self._joints,
                            cfg.cpg.omega_swing * max(self.speed, 1e-3), cfg.cpg.mu, al, ar,
-                           k_left, k_right, sweep, self.engage, self.q_cmd, max_step, robot.LOWER,
-                           robot.UPPER, out)
+                           k_left, k_right, sweep, self.engage, self.q_cmd, max_step,
+                           self.robot.lower, self.robot.upper, out)
 
     def _set_knee_lift(self, on: bool) -> None:
-        """Switch the knee lift (crawld.grip) in, with the thigh posture it needs, or out."""
+        """Switch the knee lift (crawld.core.grip) in, with the thigh posture it needs, or out."""
         self.knee_lift = on
         if not on:
             self._map, self.posture = self._map_plain, self._posture_plain
@@ -384,27 +368,12 @@ class Controller:
         log.warning("the floor grips the knees (torso pitch range %.3f rad per cycle, %d cycles): "
                     "knee lift in", self.grip.last_range, self.grip.high)
 
-    def _cycle(self, dt: float) -> float:
-        """The gait cycle, s, as the CPG runs it (LArm's stance onsets: feedback stretches the
-        cycle eq 6 alone predicts), eq 6's period until two onsets have been seen."""
-        self._t += dt
-        y0 = float(self.cpg.y[0])
-        self._new_cycle = self._y0 <= 0.0 < y0 and self.speed > 0
-        if self._new_cycle:
-            if self._onset is not None:
-                self._period = self._t - self._onset
-            self._onset = self._t
-        self._y0 = y0
-        if self._period is None or self.speed <= 0:
-            cfg = self.cfg.cpg
-            return cycle_period(cfg.omega_stance, cfg.omega_swing, self.speed)
-        return self._period
-
     def _window(self, dt: float) -> float:
-        """The span of the heading means: whole gait cycles, at least imu.window_cycles of them
-        and at least imu.window_min_s (a fast crawl lurches: one short cycle is too noisy)."""
-        p, imu = self._cycle(dt), self.cfg.imu
-        return p * max(imu.window_cycles, math.ceil(imu.window_min_s / p - 1e-9))
+        """The heading means' span (crawld.core.heading.window_s) over this tick's gait cycle."""
+        cpg = self.cfg.cpg
+        period = self.cycle.update(dt, float(self.cpg.y[0]), self.speed, cpg.omega_stance,
+                                   cpg.omega_swing)
+        return window_s(period, self.cfg.imu)
 
     def _steer(self, dt: float):
         """(al, ar, stride, sweep) for this tick: the closed yaw-rate loop, or the paper's eq 9

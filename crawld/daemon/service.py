@@ -1,7 +1,7 @@
 """`crawld run`: the control daemon. The loop owns time; zenoh callbacks only parse and hand over.
 
 Each tick: latest sensor sample → Controller.update → slew/limit-checked command published to
-the bridge. Realtime: absolute deadlines (crawld.loop.Ticker). Lockstep (sim): one tick per new
+the bridge. Realtime: absolute deadlines (crawld.daemon.loop.Ticker). Lockstep (sim): one tick per new
 sensor sample, dt = the control period, like ROS's use_sim_time.
 """
 
@@ -18,6 +18,7 @@ import time
 import numpy as np
 import zenoh
 
+from crawld import robots
 from crawld.daemon import commands
 from crawld.link import protocol
 from crawld.config import Config
@@ -91,7 +92,7 @@ class Daemon:
     # --- zenoh callbacks (never touch the robot; only parse and hand over) ----------------
     def _on_sensor(self, sample: zenoh.Sample) -> None:
         try:
-            s = protocol.decode_sensor(sample.payload.to_bytes())
+            s = protocol.decode_sensor(sample.payload.to_bytes(), self.ctl.robot.n_joints)
         except protocol.ProtocolError as e:
             self.sensors_refused += 1
             if self.sensors_refused <= 10:
@@ -157,7 +158,7 @@ class Daemon:
         }
 
     def _sensor_view(self) -> dict | None:
-        """The last measured sample, for status (joint order: crawld.robot.NAMES)."""
+        """The last measured sample, for status (joint order: crawld.robots.Robot.names)."""
         s = self._sensor
         if s is None:
             return None
@@ -170,7 +171,7 @@ class Daemon:
         reply_json(query, self.status(), key=self.keys["status"])
 
     def _state_loop(self) -> None:
-        from crawld.daemon.rt import leave_realtime
+        from crawld.rt import leave_realtime
 
         leave_realtime()  # started by the loop thread: do not inherit its SCHED_FIFO / CPU
         period = 1.0 / self.cfg.daemon.state_hz
@@ -317,7 +318,7 @@ class Daemon:
 
 
 def main(args, cfg: Config) -> int:
-    from crawld.daemon.rt import gc_guard, realtime_setup
+    from crawld.rt import gc_guard, realtime_setup
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     robot = args.robot or cfg.robot.name
@@ -326,7 +327,8 @@ def main(args, cfg: Config) -> int:
     session = open_session(listen, connect, cfg.zenoh.config_file)
     from crawld.telemetry import stream as tm
 
-    telemetry = tm.start(args.rerun or cfg.telemetry.rerun, cfg.telemetry, robot)
+    telemetry = tm.start(args.rerun or cfg.telemetry.rerun, cfg.telemetry, robot,
+                         model=robots.get(cfg.robot.model))
     d = Daemon(cfg, session, robot, lockstep=bool(getattr(args, "lockstep", False)),
                telemetry=telemetry)
     if cfg.daemon.autostart:

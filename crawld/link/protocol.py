@@ -8,11 +8,10 @@ logs that and applies nothing.
 from __future__ import annotations
 
 import struct
+from functools import lru_cache
 from dataclasses import dataclass, field
 
 import numpy as np
-
-from crawld.robots.nao.joints import N_JOINTS
 
 MAGIC = b"CRW"
 VERSION = 1
@@ -94,18 +93,35 @@ def _cmd_body(n: int) -> struct.Struct:
     return struct.Struct("<Q" + _f32(2 * n) + "f")
 
 
-_SENSOR = _body(N_JOINTS)
-_COMMAND = _cmd_body(N_JOINTS)
-SENSOR_SIZE = HEADER.size + _SENSOR.size
-COMMAND_SIZE = HEADER.size + _COMMAND.size
+# The joint count is the robot's (crawld.robots.Robot.n_joints): each side passes its own, and
+# a message for another count is refused.
+@lru_cache(maxsize=None)
+def _sensor_struct(n: int) -> struct.Struct:
+    return _body(n)
+
+
+@lru_cache(maxsize=None)
+def _command_struct(n: int) -> struct.Struct:
+    return _cmd_body(n)
+
+
+def sensor_size(n: int) -> int:
+    """Bytes of a sensor message for n joints."""
+    return HEADER.size + _sensor_struct(n).size
+
+
+def command_size(n: int) -> int:
+    """Bytes of a command message for n joints."""
+    return HEADER.size + _command_struct(n).size
 
 
 def encode_sensor(s: Sensor) -> bytes:
     flags = FLAG_POSE_VALID if s.pose_valid else 0
-    head = HEADER.pack(MAGIC, VERSION, KIND_SENSOR, flags, N_JOINTS, s.seq, s.stamp_ns)
+    n = len(s.q)
+    head = HEADER.pack(MAGIC, VERSION, KIND_SENSOR, flags, n, s.seq, s.stamp_ns)
     arrays = np.concatenate([s.q, s.dq, s.stiffness, s.imu_angle, s.gyro, s.acc]).astype("<f4")
     pose = np.asarray(s.pose, dtype="<f4")
-    body = _SENSOR.pack(s.sim_time, s.ack, *arrays, s.contacts, s.battery, *pose)
+    body = _sensor_struct(n).pack(s.sim_time, s.ack, *arrays, s.contacts, s.battery, *pose)
     return head + body
 
 
@@ -118,14 +134,14 @@ _F32 = struct.Struct("<f")
 
 def encode_command(c: Command) -> bytes:
     flags = FLAG_SPEED_LIMIT if c.speed_limit is not None else 0
-    head = _COMMAND_HEAD.pack(MAGIC, VERSION, KIND_COMMAND, flags, N_JOINTS, c.seq, c.stamp_ns,
+    head = _COMMAND_HEAD.pack(MAGIC, VERSION, KIND_COMMAND, flags, len(c.q), c.seq, c.stamp_ns,
                               c.ack)
     arrays = np.concatenate((c.q, c.stiffness)).astype("<f4")
     return b"".join((head, arrays.tobytes(),
                      _F32.pack(c.speed_limit if c.speed_limit is not None else 1.0)))
 
 
-def _header(buf: bytes, kind: int, size: int):
+def _header(buf: bytes, kind: int, n_joints: int, size: int):
     if len(buf) < HEADER.size:
         raise ProtocolError(f"message of {len(buf)} bytes is shorter than the header")
     magic, version, k, flags, n, seq, stamp = HEADER.unpack_from(buf)
@@ -135,8 +151,8 @@ def _header(buf: bytes, kind: int, size: int):
         raise ProtocolError(f"version {version} not supported (this side speaks {VERSION})")
     if k != kind:
         raise ProtocolError(f"kind {k}, expected {kind}")
-    if n != N_JOINTS:
-        raise ProtocolError(f"joint count {n}, expected {N_JOINTS}")
+    if n != n_joints:
+        raise ProtocolError(f"joint count {n}, expected {n_joints}")
     if len(buf) != size:
         raise ProtocolError(f"size {len(buf)} bytes, expected {size}")
     return flags, seq, stamp
@@ -147,10 +163,10 @@ def _finite(name: str, values) -> None:
         raise ProtocolError(f"{name} contains NaN or inf")
 
 
-def decode_sensor(buf: bytes) -> Sensor:
-    flags, seq, stamp = _header(buf, KIND_SENSOR, SENSOR_SIZE)
-    v = _SENSOR.unpack_from(buf, HEADER.size)
-    n = N_JOINTS
+def decode_sensor(buf: bytes, n: int) -> Sensor:
+    """The sensor message of a robot with n joints."""
+    flags, seq, stamp = _header(buf, KIND_SENSOR, n, sensor_size(n))
+    v = _sensor_struct(n).unpack_from(buf, HEADER.size)
     sim_time, ack = v[0], v[1]
     arr = np.array(v[2 : 2 + 3 * n + 9], dtype=float)
     contacts, battery = v[2 + 3 * n + 9], v[3 + 3 * n + 9]
@@ -174,10 +190,10 @@ def decode_sensor(buf: bytes) -> Sensor:
     )
 
 
-def decode_command(buf: bytes) -> Command:
-    flags, seq, stamp = _header(buf, KIND_COMMAND, COMMAND_SIZE)
-    v = _COMMAND.unpack_from(buf, HEADER.size)
-    n = N_JOINTS
+def decode_command(buf: bytes, n: int) -> Command:
+    """The command message for a robot with n joints."""
+    flags, seq, stamp = _header(buf, KIND_COMMAND, n, command_size(n))
+    v = _command_struct(n).unpack_from(buf, HEADER.size)
     arr = np.array(v[1 : 1 + 2 * n], dtype=float)
     limit = v[1 + 2 * n]
     _finite("command", np.append(arr, limit))

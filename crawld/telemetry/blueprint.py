@@ -3,14 +3,14 @@
 Left: the NAO in 3D over its torso path, and the four cells' x–y phase portraits (paper Fig 3).
 Middle: the cells' x and y over time (Fig 7), torso pitch and roll over time and pitch versus
 roll (Fig 9). Right: target versus measured angle of the main joints, speed/turn commands,
-loop timing and the event log. Entity paths are the ones crawld.telemetry writes.
+loop timing and the event log. Entity paths are the ones crawld.telemetry.stream writes.
 """
 
 from __future__ import annotations
 
 import rerun.blueprint as rrb
 
-from crawld.robots.nao.joints import LIMBS
+from crawld.core.gaits import LIMBS
 
 # Joints shown target-vs-measured (both sides in one plot each).
 MAIN_JOINTS = ("ShoulderPitch", "HipPitch", "ElbowRoll", "HipRoll")

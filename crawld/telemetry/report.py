@@ -4,7 +4,7 @@ Reads the recording back with Rerun's own reader (rerun.chunk.RrdReader) and wri
 matplotlib (Agg), PNGs in the manner of the paper: fig3 (x–y phase portraits of the four cells),
 fig7 (x and y of the cells over time), fig8 (torso path in the plane and heading), fig9 (torso
 pitch and roll over time, pitch versus roll with its limit cycle), plus summary.md with the
-run's numbers. Entity paths are crawld.telemetry's.
+run's numbers. Entity paths are crawld.telemetry.stream's.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import numpy as np
 from crawld.core import phase, stability
 from crawld.telemetry import summary
 from crawld.telemetry import stream as tm
-from crawld.robots.nao.joints import LIMBS
+from crawld.core.gaits import LIMBS
 
 COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728"]  # LArm RArm LLeg RLeg, as in the viewer
 FIG7_WINDOW_S = 10.0  # the paper's Fig 7 shows a few cycles, not a whole run
@@ -303,7 +303,7 @@ def summary_md(rrd: str, res: dict, figs: list[Path]) -> str:
     lines = ["# crawld run report", "", "| quantity | value |", "| --- | --- |"]
     lines += [f"| {k} | {v} |" for k, v in rows]
     lines += ["", "Variation = RMS(cycle − mean cycle) / RMS amplitude of the mean cycle "
-              "(crawld.stability); cycles cut at LArm swing onsets.", ""]
+              "(crawld.core.stability); cycles cut at LArm swing onsets.", ""]
     lines += [f"![{p.stem}]({p.name})" for p in figs]
     return "\n".join(lines) + "\n"
 

@@ -10,7 +10,7 @@ the loop.
 
 Ownership: a TickRecord and its arrays belong to Telemetry once logged; the caller passes
 fresh arrays (copies) and never mutates them afterwards. Entity paths are listed in
-docs/telemetry.md; crawld.report reads them back by the names below.
+docs/telemetry.md; crawld.telemetry.report reads them back by the names below.
 """
 
 from __future__ import annotations
@@ -23,20 +23,16 @@ import threading
 import time
 import uuid
 from dataclasses import dataclass
-from pathlib import Path
-from urllib.parse import quote
 
 import numpy as np
 
-from crawld.robots.nao import joints as nao
+from crawld.core import gaits
+from crawld import robots
+from crawld.telemetry.sink import add_footer, open_sink, parse_spec
 
 log = logging.getLogger("crawld.telemetry")
 
-SPEC_FORMS = "off | spawn | serve | connect=URL | save=FILE.rrd"
-GRPC_SCHEMES = ("rerun://", "rerun+http://", "rerun+https://")
-DEFAULT_CONNECT = "rerun+http://127.0.0.1:9876/proxy"
-
-# Entity paths (crawld.report and docs/telemetry.md use the same names).
+# Entity paths (crawld.telemetry.report and docs/telemetry.md use the same names).
 CPG_X = "/cpg/x"  # Scalars, 4 series in LIMBS order
 CPG_Y = "/cpg/y"
 PHASE = "/cpg/phase/{limb}"  # LineStrips2D: one (x, y) segment per logged tick
@@ -64,7 +60,7 @@ class TickRecord:
     t: float  # robot/sim time, s
     x: np.ndarray  # (4,) CPG x of LArm, RArm, LLeg, RLeg
     y: np.ndarray  # (4,)
-    q_target: np.ndarray  # (26,) Body order (crawld.robot.NAMES)
+    q_target: np.ndarray  # (26,) Body order (crawld.robots.Robot.names)
     q_meas: np.ndarray  # (26,)
     imu: np.ndarray  # (3,) roll, pitch, yaw rad
     pose: np.ndarray  # (7,) torso world x, y, z, qx, qy, qz, qw
@@ -78,29 +74,6 @@ class TickRecord:
     mode: str
     steering: tuple = (0.0, 0.0, 0.0, 0.0, 0.0)  # heading, heading mean (deg), set-point,
     #                                              measured yaw rate (°/s), effort
-
-
-def parse_spec(spec: str) -> tuple[str, str]:
-    """(kind, target) of a --rerun SPEC; ValueError naming the allowed forms otherwise."""
-    s = (spec or "").strip()
-    kind, sep, target = s.partition("=")
-    if kind in ("off", "spawn", "serve") and not sep:
-        return kind, ""
-    if kind == "connect":
-        url = target.strip() or DEFAULT_CONNECT
-        if not url.startswith(GRPC_SCHEMES):
-            raise ValueError(f"--rerun {spec!r}: connect URL must start with "
-                             f"{', '.join(GRPC_SCHEMES)} (e.g. {DEFAULT_CONNECT})")
-        return kind, url
-    if kind == "save" and sep:
-        path = Path(target.strip())
-        if path.suffix != ".rrd":
-            raise ValueError(f"--rerun {spec!r}: save needs a FILE.rrd path (allowed: {SPEC_FORMS})")
-        parent = path.parent if str(path.parent) else Path(".")
-        if not parent.is_dir():
-            raise ValueError(f"--rerun {spec!r}: directory {str(parent)!r} does not exist")
-        return kind, str(path)
-    raise ValueError(f"--rerun {spec!r}: allowed: {SPEC_FORMS}")
 
 
 def quat_from_rpy(rpy: np.ndarray) -> np.ndarray:
@@ -122,45 +95,25 @@ def _segments(prev: np.ndarray | None, pts: np.ndarray) -> np.ndarray:
 class _Model:
     """The robot's URDF as Rerun sees it: static geometry, then joint transforms per tick."""
 
-    def __init__(self, path: str):
+    def __init__(self, path: str, names: tuple[str, ...]):
         import rerun as rr
 
         self.tree = rr.urdf.UrdfTree.from_file_path(path, "robot")
         self.root = self.tree.root_link().name
-        self.joints = []  # (Body index, name, UrdfJoint) for the URDF's moving NAO joints
-        for i, name in enumerate(nao.NAMES):
+        self.joints = []  # (Body index, name, UrdfJoint) for the URDF's moving robot joints
+        for i, name in enumerate(names):
             j = self.tree.get_joint_by_name(name)
             if j is not None and j.joint_type != "fixed":
                 self.joints.append((i, name, j))
         self.hidden = (f"/robot/{self.tree.name}/collision_geometries",)
 
 
-def open_sink(rr, rec, kind: str, target: str, cfg, bp) -> tuple[str | None, str | None]:
-    """Open recording stream rec's sink for a parsed --rerun SPEC (kind, target) with default
-    blueprint bp; cfg: TelemetryConfig. (url shown to the user, gRPC URL of serve)."""
-    if kind == "save":
-        # Rerun's file sink keeps a manifest entry for every chunk until it writes the
-        # footer (≈ 2 kB per chunk; 72 chunks per batch): a long run grows without bound.
-        # footer = "close" streams without one and adds it at close (add_footer).
-        rec.save(target, default_blueprint=bp, write_footer=cfg.footer == "sink")
-        return target, None
-    if kind == "connect":
-        rec.connect_grpc(target, default_blueprint=bp)
-        return target, None
-    if kind == "spawn":
-        rec.spawn(default_blueprint=bp)
-        return None, None
-    # serve: the server buffers the run for viewers that connect late, 1 GiB unless told
-    grpc_url = rec.serve_grpc(grpc_port=cfg.grpc_port, default_blueprint=bp,
-                              server_memory_limit=f"{cfg.serve_memory_mb}MiB")
-    rr.serve_web_viewer(web_port=cfg.web_port, open_browser=False, connect_to=grpc_url)
-    return f"http://127.0.0.1:{cfg.web_port}/?url={quote(grpc_url, safe='')}", grpc_url
-
-
 class Telemetry:
-    """Rerun sink for the control loop; see the module docstring. spec: SPEC_FORMS."""
+    """Rerun sink for the control loop; see the module docstring. spec: sink.SPEC_FORMS."""
 
-    def __init__(self, spec: str, cfg, robot: str = "nao", lossless: bool = False):
+    def __init__(self, spec: str, cfg, robot: str = "nao", lossless: bool = False,
+                 model: robots.Robot | None = None):
+        """robot: its name (the recording's); model: the robot itself (default the NAO)."""
         self.kind, self.target = parse_spec(spec)
         # lossless: a full queue makes log() wait instead of dropping. Only for lockstep sims,
         # whose time is virtual: waiting slows the wall clock, not the robot.
@@ -168,6 +121,7 @@ class Telemetry:
         self.gate = None  # optional callable run before each Rerun call (drain thread)
         self.cfg = cfg
         self.robot = robot
+        self.model = model or robots.get("nao")
         self.drops = 0  # records/events not enqueued (queue full)
         self.errors = 0  # bad records seen by log(), failed batches in the drain thread
         self.sent = 0  # records sent to Rerun
@@ -249,11 +203,11 @@ class Telemetry:
 
     # --- setup ------------------------------------------------------------------------------
     def _load_model(self) -> _Model | None:
-        path = self.cfg.urdf or nao.urdf_path()
+        path = self.cfg.urdf or self.model.urdf
         if not os.path.isfile(path):
             log.warning("telemetry: no URDF at %s, 3D view without the robot model", path)
             return None
-        return _Model(path)
+        return _Model(path, self.model.names)
 
     def _open(self, bp) -> None:
         self.url, self.grpc_url = open_sink(self._rr, self._rec, self.kind, self.target,
@@ -262,7 +216,7 @@ class Telemetry:
     def _log_static(self) -> None:
         rr, rec = self._rr, self._rec
         rec.send_recording_name(f"crawld {self.robot}")
-        limbs = list(nao.LIMBS)
+        limbs = list(gaits.LIMBS)
         for path, unit in ((CPG_X, "x"), (CPG_Y, "y")):
             rec.log(path, rr.SeriesLines(names=[f"{unit} {l}" for l in limbs], colors=_COLORS),
                     static=True)
@@ -270,7 +224,7 @@ class Telemetry:
             rec.log(PHASE.format(limb=limb), rr.LineStrips2D.from_fields(colors=[_COLORS[i]]),
                     static=True)  # colour only: static strips would shadow the temporal ones
         rec.log(PITCH_ROLL, rr.LineStrips2D.from_fields(colors=[(188, 80, 144)]), static=True)
-        for name in nao.NAMES:
+        for name in self.model.names:
             rec.log(JOINT.format(joint=name), rr.SeriesLines(
                 names=[f"{name} target", f"{name} measured"], widths=[1.0, 2.0]), static=True)
         for path, name in ((ROLL, "roll"), (PITCH, "pitch"), (YAW, "yaw"), (JITTER, "jitter µs"),
@@ -356,7 +310,7 @@ class Telemetry:
 
         scalars(CPG_X, X)
         scalars(CPG_Y, Y)
-        for i, limb in enumerate(nao.LIMBS):
+        for i, limb in enumerate(gaits.LIMBS):
             self._strips(PHASE.format(limb=limb), idx, np.stack([X[:, i], Y[:, i]], axis=1))
         k0, m = self._model_k, self._model_every
         self._model_k = k0 + n
@@ -364,7 +318,7 @@ class Telemetry:
         thin = [rr.TimeColumn("tick", sequence=tick[rows]),
                 rr.TimeColumn("sim_time", duration=t[rows])] if m > 1 else idx
         some = m == 1 or rows.size > 0
-        for i, name in enumerate(nao.NAMES):
+        for i, name in enumerate(self.model.names):
             if m == 1 or name in self._viewed:
                 scalars(JOINT.format(joint=name), np.stack([QT[:, i], QM[:, i]], axis=1))
             elif some:  # not in the default view: thinned like the model
@@ -395,7 +349,7 @@ class Telemetry:
 
     def _put(self, path: str, idx, columns) -> None:
         if self.gate is not None:
-            self.gate()  # stay out of the control loop's busy window (crawld.loop.quiet_gate)
+            self.gate()  # stay out of the control loop's busy window (crawld.daemon.loop.quiet_gate)
         self._rec.send_columns(path, idx, columns)
         # Hand the GIL over between entities: a control thread waiting for it then waits at
         # most one send_columns call, not the interpreter's 5 ms switch interval.
@@ -428,40 +382,12 @@ class Telemetry:
                              rr.Points3D.columns(positions=P[valid, :3]))
 
 
-def add_footer(path: str, timeout: float = 600.0) -> bool:
-    """Give a footer-less .rrd its footer (the chunk manifest): `rerun rrd filter` with no
-    filter copies it message by message into a temporary file, chunks unchanged, and writes
-    the footer at the end; that file then replaces it. A separate process, so the manifest's
-    memory is returned when it exits (measured: 136 MB in 7.9 s, 81 MB peak RSS; `rerun rrd
-    optimize` would load the whole recording, 517 MB). False (the file kept as it is, still
-    readable, `rerun rrd verify` missing the footer) if that fails."""
-    import subprocess
-    import sys
-
-    tmp = f"{path}.footer.tmp"
-    try:
-        r = subprocess.run([sys.executable, "-m", "rerun_cli", "rrd", "filter", path, "-o", tmp],
-                           capture_output=True, text=True, timeout=timeout)
-        if r.returncode == 0 and os.path.getsize(tmp) > 0:
-            os.replace(tmp, path)
-            return True
-        log.warning("telemetry: %s kept without a footer: rerun rrd filter: %s", path,
-                    r.stderr.strip()[-500:])
-    except (OSError, subprocess.SubprocessError) as e:
-        log.warning("telemetry: %s kept without a footer: %s", path, e)
-    try:
-        os.remove(tmp)
-    except OSError:
-        pass
-    return False
-
-
-def start(spec: str | None, cfg: TelemetryConfig, robot: str = "nao",
-          lossless: bool = False) -> Telemetry | None:
+def start(spec: str | None, cfg, robot: str = "nao",
+          lossless: bool = False, model: robots.Robot | None = None) -> Telemetry | None:
     """Telemetry for a --rerun SPEC (None/"off" → None), printing where a user can watch."""
     if not spec or spec == "off":
         return None
-    t = Telemetry(spec, cfg, robot, lossless)
+    t = Telemetry(spec, cfg, robot, lossless, model)
     if t.url:
         print(f"rerun: web viewer {t.url}", flush=True)
     if t.grpc_url:

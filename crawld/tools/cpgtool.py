@@ -13,7 +13,7 @@ import numpy as np
 from crawld.core import gaits, phase
 from crawld.config import Config
 from crawld.core.cpg import Cpg, record
-from crawld.robots.nao.joints import LIMBS
+from crawld.core.gaits import LIMBS
 
 COLUMNS = ["t"] + [f"{v}_{limb}" for limb in LIMBS for v in ("x", "y")]
 SEED = 0  # fixed start, so the same parameters always print the same figures

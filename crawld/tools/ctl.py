@@ -15,7 +15,7 @@ from crawld.link.zsession import open_session, query_json
 
 VALUE_VERBS = ("speed", "turn", "gait", "mode")
 MODE_VERBS = ("start", "stop", "rest")
-NO_SAMPLE = "no sensor sample from the bridge yet"  # crawld.controller's refusal
+NO_SAMPLE = "no sensor sample from the bridge yet"  # crawld.daemon.controller's refusal
 
 
 def main(args, cfg) -> int:

@@ -36,7 +36,7 @@ class Run:
     summary: dict
 
     def limit_cycle(self, skip_s: float = 10.0) -> dict:
-        """Torso pitch/roll limit cycle (crawld.stability), cut at LArm's swing onsets."""
+        """Torso pitch/roll limit cycle (crawld.core.stability), cut at LArm's swing onsets."""
         return stability.limit_cycle(self.t, self.imu[:, 1], self.imu[:, 0],
                                      onsets=phase.swing_onsets(self.t, self.y[:, 0]),
                                      skip_s=skip_s)
@@ -68,13 +68,13 @@ def _loop(cfg: Config, world, seconds, seed, speed, turn, gait) -> Run:
     n = int(round(seconds * cfg.loop.rate_hz))
     t, pose, imu = np.zeros(n), np.zeros((n, 7)), np.zeros((n, 3))
     xs, ys = np.zeros((n, 4)), np.zeros((n, 4))
-    qm, qc = np.zeros((n, 26)), np.zeros((n, 26))
-    fell = False
+    qm, qc = np.zeros((n, ctl.robot.n_joints)), np.zeros((n, ctl.robot.n_joints))
+    fell, nj = False, ctl.robot.n_joints
     wall0 = time.perf_counter()
     for i in range(n):
         s = world.sensors()
         s.seq = i + 1
-        s = protocol.decode_sensor(protocol.encode_sensor(s))  # float32 on the wire
+        s = protocol.decode_sensor(protocol.encode_sensor(s), nj)  # float32 on the wire
         q, stiff = ctl.update(s, period)
         if i == 0:
             for field, value in (("speed", speed), ("turn", turn), ("gait", gait),
@@ -82,7 +82,7 @@ def _loop(cfg: Config, world, seconds, seed, speed, turn, gait) -> Run:
                 if value is not None:
                     ctl.command(field, value)
         c = protocol.decode_command(protocol.encode_command(
-            protocol.Command(seq=i + 1, stamp_ns=0, ack=s.seq, q=q, stiffness=stiff)))
+            protocol.Command(seq=i + 1, stamp_ns=0, ack=s.seq, q=q, stiffness=stiff)), nj)
         world.apply(c.q, c.stiffness, c.speed_limit)
         world.step(period)
         t[i], pose[i], imu[i] = s.sim_time, s.pose, s.imu_angle

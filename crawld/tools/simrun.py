@@ -14,11 +14,12 @@ import time
 
 import numpy as np
 
+from crawld import robots
 from crawld.core import phase
 from crawld.telemetry import summary
 from crawld.config import Config
 from crawld.daemon.service import Daemon
-from crawld.daemon.rt import gc_guard, realtime_setup
+from crawld.rt import gc_guard, realtime_setup
 from crawld.link.zsession import free_port, open_session
 
 log = logging.getLogger("crawld.sim")
@@ -93,7 +94,7 @@ def run_sim(args, cfg: Config, interrupted: threading.Event | None = None) -> di
 
     # a bad --rerun spec fails here, before anything is spawned
     telemetry = tm.start(args.rerun or cfg.telemetry.rerun, cfg.telemetry, robot,
-                         lossless=not args.realtime)
+                         lossless=not args.realtime, model=robots.get(cfg.robot.model))
     bridge = spawn_bridge(args, robot, b_ep, d_ep, lockstep, seed)
     session = open_session([d_ep], [b_ep])
     d = None
@@ -150,7 +151,7 @@ def run_sim(args, cfg: Config, interrupted: threading.Event | None = None) -> di
     st = d.ctl.snapshot()
     out["yaw_rate_cmd_dps"] = st["yaw_rate_cmd_dps"]
     out["heading_estimate_deg"] = st["heading_deg"]
-    out["knee_lift"] = st["knee_lift"]  # switched in on a gripping floor (crawld.grip)
+    out["knee_lift"] = st["knee_lift"]  # switched in on a gripping floor (crawld.core.grip)
     if args.vx is not None:
         out["speed_cmd_mps"] = args.vx
     out["realtime_factor"] = round(out["sim_seconds"] / wall, 3) if wall > 0 else None

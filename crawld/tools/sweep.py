@@ -1,6 +1,6 @@
 """`crawld sweep`: a speed × turn grid of lockstep PyBullet runs in parallel processes.
 
-Each grid point is one crawld.evaluate run (the `crawld sim` control path without zenoh, same
+Each grid point is one crawld.tools.evaluate run (the `crawld sim` control path without zenoh, same
 result for the same seed, cfg.sim.seed) of --seconds. Speeds are not limited to the command
 range: the sweep is how that range is measured. Writes into --out:
   sweep.csv             one row per point (the summary fields plus turn rate, period, duty,
@@ -63,7 +63,7 @@ def point(cfg: Config, speed: float, turn: float, seconds: float, seed: int | No
         "seed": s["seed"], "seconds": seconds,
         **{k: s[k] for k in ("distance_m", "lateral_m", "heading_change_deg", "steady_speed_mps",
                              "fell", "max_roll_deg")},
-        "turn_rate_dps": s["yaw_rate_dps"],  # ground truth, over whole cycles (crawld.summary)
+        "turn_rate_dps": s["yaw_rate_dps"],  # ground truth, over whole cycles (crawld.telemetry.summary)
         "yaw_rate_cmd_dps": s["yaw_rate_cmd_dps"],
         **{f"lag_{k}": lags.get(k, math.nan) for k in ("RArm", "LLeg", "RLeg")},
         "lag_error_deg": phase.lag_error(lags, gaits.expected_lags(cfg.cpg.gait)) if lags else math.nan,

@@ -20,8 +20,8 @@ import sys
 import threading
 import time
 
-from crawld.robots.nao.joints import LIMBS
-from crawld.telemetry.stream import add_footer, open_sink, parse_spec
+from crawld.core.gaits import LIMBS
+from crawld.telemetry.sink import add_footer, open_sink, parse_spec
 from crawld.link.zsession import open_session
 
 log = logging.getLogger("crawld.view")

@@ -20,6 +20,7 @@ import numpy as np
 import zenoh
 
 from crawld.link import protocol
+from crawld.robots import NAO
 from crawld.core import safety
 from crawld.config import Config
 from crawld.link.zsession import open_session, query_json
@@ -58,9 +59,9 @@ class Observer:
         k = self.keys
         self._ents = [
             self.s.declare_subscriber(k["sensors"], lambda m: self.sensors.append(
-                (time.monotonic(), protocol.decode_sensor(m.payload.to_bytes())))),
+                (time.monotonic(), protocol.decode_sensor(m.payload.to_bytes(), NAO.n_joints)))),
             self.s.declare_subscriber(k["command"], lambda m: self.commands.append(
-                (time.monotonic(), protocol.decode_command(m.payload.to_bytes())))),
+                (time.monotonic(), protocol.decode_command(m.payload.to_bytes(), NAO.n_joints)))),
             self.s.declare_subscriber(f"crawl/{robot}/state", lambda m: self.states.append(
                 (time.monotonic(), json.loads(m.payload.to_string())))),
             self.s.liveliness().declare_subscriber(k["alive"], lambda m: self.bridge_alive.append(

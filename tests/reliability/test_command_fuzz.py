@@ -4,7 +4,7 @@ model of what was accepted: refused payloads change nothing.
 
 The daemon runs without a bridge, so the mode machine is exact: after `rest`, no mode command
 can move it (start and stop need a sensor sample), and speed, turn and gait are accepted
-whenever they parse (crawld.commands, the daemon's own parser, predicts the put outcomes)."""
+whenever they parse (crawld.daemon.commands, the daemon's own parser, predicts the put outcomes)."""
 
 import json
 

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from crawld.robots.nao import posture
+from crawld.robots import NAO as robot
 from crawld.daemon.controller import FALL_HOLD_S, FALL_RELAX_S, Controller
 from crawld.link.protocol import Sensor
 
@@ -108,7 +108,7 @@ def test_start_is_refused_while_fallen_and_accepted_after_sim_reset_then_it_craw
 def _sample(t: float, stiffness: float, on_side: bool = False) -> Sensor:
     n = 26
     angles = [np.pi / 2, 0.0, 0.0] if on_side else [0.0, 0.9, 0.0]  # lateral tilt 90° / 0°
-    return Sensor(seq=0, stamp_ns=0, sim_time=t, ack=0, q=posture.crawl(), dq=np.zeros(n),
+    return Sensor(seq=0, stamp_ns=0, sim_time=t, ack=0, q=robot.crawl(), dq=np.zeros(n),
                   stiffness=np.full(n, stiffness), imu_angle=np.array(angles),
                   gyro=np.zeros(3), acc=np.zeros(3))
 
@@ -127,6 +127,6 @@ def test_robot_time_going_backwards_makes_a_relaxed_fallen_daemon_hold_the_new_r
     q, stiff = c.update(_sample(0.0, 1.0), dt)  # sim reset: new world, time from 0, stiff
     assert (c.mode, c.fault) == ("fault", "robot restarted")
     assert np.all(stiff == 1.0)  # held as reported, not dropped
-    np.testing.assert_allclose(q, posture.crawl())
+    np.testing.assert_allclose(q, robot.crawl())
     c.command("mode", "start")
     assert c.mode == "posture"

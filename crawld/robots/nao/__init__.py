@@ -1,0 +1,29 @@
+"""The NAO H25 V5: joints.py is the one source of truth for its joint names, order and limits,
+posture.py its crawl posture and the rest / get-up keyframes, kinematics.py its forward
+kinematics, urdfgen.py writes description/nao.urdf from those. ROBOT is what the rest of
+crawld sees of it (crawld.robots.get("nao"))."""
+
+from crawld import robots
+from crawld.robots.nao import joints, kinematics, posture
+
+ROBOT = robots.Robot(
+    name="nao",
+    names=joints.NAMES,
+    lower=joints.LOWER,
+    upper=joints.UPPER,
+    velocity=joints.VELOCITY,
+    effort=joints.EFFORT,
+    mirror=joints.MIRROR,
+    main_joint=dict(joints.MAIN_JOINT),
+    map_index=robots.map_index(joints.NAMES),
+    crawl_posture=posture.crawl(),
+    rest=posture.resolved(posture.REST),
+    getup=posture.resolved(posture.GETUP),
+    urdf=joints.urdf_path(),
+    mass_kg=joints.TOTAL_MASS_KG,
+    # the simulated worlds' spawn (fists and knee pads on the plane) and their point kinematics
+    extra={"spawn_pose": kinematics.spawn_pose, "joint_frames": kinematics.joint_frames},
+)
+for a in (ROBOT.lower, ROBOT.upper, ROBOT.velocity, ROBOT.effort, ROBOT.mirror, ROBOT.map_index,
+          ROBOT.crawl_posture):
+    a.flags.writeable = False  # shared by every user of the robot: nobody may change them

@@ -2,7 +2,7 @@
 
 Order is NAOqi's ``ALMotion.getBodyNames("Body")`` for an H25 (26 joints). Units: rad, rad/s,
 N·m. Figures from the published NAO documentation (see docs/ and the H25 reference table).
-Bridges, the daemon, telemetry and the URDF all index joints through this module.
+Everything outside crawld/robots/nao/ sees it as crawld.robots.get("nao") (this folder's ROBOT).
 """
 
 from __future__ import annotations
@@ -67,19 +67,13 @@ MIRROR = np.array([j.mirror for j in JOINTS], dtype=float)
 
 TOTAL_MASS_KG = 5.305  # published H25 V5 total
 
-# The four CPG cells in the paper's order (Fig 2) and the main joint each one drives.
-LIMBS: tuple[str, ...] = ("LArm", "RArm", "LLeg", "RLeg")
+# The pitch joint each CPG cell drives (crawld.core.gaits.LIMBS order).
 MAIN_JOINT: dict[str, str] = {
     "LArm": "LShoulderPitch",
     "RArm": "RShoulderPitch",
     "LLeg": "LHipPitch",
     "RLeg": "RHipPitch",
 }
-
-
-def side(limb_or_joint: str) -> str:
-    """'L' or 'R' for a limb or joint name."""
-    return limb_or_joint[0]
 
 
 def clip_to_limits(q: np.ndarray) -> np.ndarray:

@@ -7,8 +7,11 @@ the frame of the link the joint moves, as in the published URDF). Pure numpy, no
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from crawld.core.rotations import rot_x, rot_y, rot_z
 from crawld.robots.nao.joints import INDEX
 
 # Published link offsets, m (NAO H25 documentation, "links").
@@ -51,41 +54,6 @@ BONES: tuple[tuple[str, str], ...] = (
     ("Pelvis", "LHip"), ("LHip", "LKnee"), ("LKnee", "LAnkle"), ("LAnkle", "LSole"),
     ("Pelvis", "RHip"), ("RHip", "RKnee"), ("RKnee", "RAnkle"), ("RAnkle", "RSole"),
 )
-
-
-def rot_x(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
-
-
-def rot_y(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-
-
-def rot_z(a: float) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
-
-
-def rotation_vector(r: np.ndarray) -> np.ndarray:
-    """Axis × angle (rad) of the rotation matrix r (the log map), for angles below π."""
-    return np.array(rotation_vector3(r))
-
-
-def rotation_vector3(r: np.ndarray) -> tuple[float, float, float]:
-    """rotation_vector as three floats, for a caller per control period: plain float arithmetic
-    (the same operations, in the same order, as on arrays), numpy's arccos and sin kept (they
-    need not round as the math module's do)."""
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r.tolist()
-    c = min(1.0, max(-1.0, (r00 + r11 + r22 - 1.0) / 2.0))
-    angle = float(np.arccos(c))
-    x, y, z = (r21 - r12) / 2.0, (r02 - r20) / 2.0, (r10 - r01) / 2.0
-    s = float(np.sin(angle))
-    if s > 1e-9:
-        k = angle / s
-        return x * k, y * k, z * k
-    return x, y, z
 
 
 def _t(p=(0.0, 0.0, 0.0), r: np.ndarray | None = None) -> np.ndarray:
@@ -141,3 +109,24 @@ def points(q: np.ndarray) -> dict[str, np.ndarray]:
     out["Neck"] = np.array([0, 0, ShoulderOffsetZ])
     out["Pelvis"] = np.array([0, 0, -HipOffsetZ])
     return out
+
+
+def spawn_pose(q0: np.ndarray) -> tuple[float, float]:
+    """(height, pitch) of the torso frame that puts fists and knee pads just on the plane, the
+    torso pitched so that both pairs touch together."""
+    f = joint_frames(q0)
+    knee = [f[s + "KneePitch"][:3, 3] for s in "LR"]  # knee-pad sphere centres, r 0.03
+    fist = [(f[s + "WristYaw"] @ np.array([HandOffsetX, 0, -HandOffsetZ, 1]))[:3]
+            for s in "LR"]
+
+    def heights(pitch: float) -> tuple[float, float]:
+        r = rot_y(pitch)
+        return (min((r @ x)[2] for x in fist) - 0.022, min((r @ x)[2] for x in knee) - 0.03)
+
+    lo, hi = 0.0, math.pi / 2  # fists above the knees when upright, below when prone
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        fz, kz = heights(mid)
+        lo, hi = (mid, hi) if fz > kz else (lo, mid)
+    pitch = 0.5 * (lo + hi)
+    return -min(heights(pitch)) + 0.002, pitch

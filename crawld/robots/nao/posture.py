@@ -88,12 +88,6 @@ def _pose(left: dict[str, float] | None) -> np.ndarray | None:
     return mirrored({**CRAWL_LEFT, **body}, {**HEAD, **head})
 
 
-def prone() -> np.ndarray:
-    """The rest posture: lying on the belly, the last keyframe of REST."""
-    return _pose(REST[-1][1])
-
-
-def timed(frames: tuple[Keyframe, ...], total_s: float) -> list[tuple[np.ndarray | None, float]]:
-    """(posture, seconds) of each keyframe, the weights scaled to total_s."""
-    w = sum(f[2] for f in frames)
-    return [(_pose(f[1]), total_s * f[2] / w) for f in frames]
+def resolved(frames: tuple[Keyframe, ...]) -> tuple:
+    """The keyframes with whole-body postures (crawld.robots.Keyframe)."""
+    return tuple((label, _pose(left), w) for label, left, w in frames)

@@ -1,7 +1,7 @@
-"""Generate crawld/description/nao.urdf (NAO H25 V5) from the published figures.
+"""Generate crawld/robots/nao/description/nao.urdf (NAO H25 V5) from the published figures.
 
 `python -m crawld.robots.nao.urdfgen` rewrites the file. Sources: link offsets from the NAO H25
-documentation (crawld.kinematics), joint limits, velocities and efforts from crawld.robot (one
+documentation (crawld.robots.nao.kinematics), joint limits, velocities and efforts from crawld.robots.nao.joints (one
 source of truth), masses, centres of mass and inertia tensors as published in the NaoH25V50
 URDF of ros-naoqi nao_description. Torso is the root link (no massless base link); fingers,
 sensor frames and the LHand/RHand joints are left out: the fists are fixed to the wrist links,

@@ -1,5 +1,5 @@
 """`crawld bench cpg`: µs per 10 ms control tick (10 RK4 sub-steps of 4 cells with eq 7
-feedback) for the numba kernel of crawld.cpg, against a plain-Python RK4 of the same maths
+feedback) for the numba kernel of crawld.core.cpg, against a plain-Python RK4 of the same maths
 measured in the same run. Both start from the same state; their agreement is printed too."""
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ TARGET_US = 20.0  # DESIGN.md: tick compute ≤ 20 µs median
 
 
 class PlainCpg:
-    """Baseline: eq 4–7 and RK4 exactly as crawld.cpg.integrate, in plain Python floats."""
+    """Baseline: eq 4–7 and RK4 exactly as crawld.core.cpg.integrate, in plain Python floats."""
 
     def __init__(self, cpg: CpgConfig, fb: FeedbackConfig, x, y, kx, ky):
         # Parameters as plain floats: attribute access on the pydantic models would be slower.

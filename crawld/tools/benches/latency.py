@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from crawld.robots.nao import posture, joints as robot
+from crawld.robots import NAO as robot
 from crawld.link import protocol
 from crawld.link.zsession import control_publisher, free_port, open_session
 
@@ -30,8 +30,8 @@ _SOCKETS = itertools.count()
 
 
 def _sample() -> protocol.Sensor:
-    n = robot.N_JOINTS
-    return protocol.Sensor(seq=0, stamp_ns=0, sim_time=0.0, ack=0, q=posture.crawl(),
+    n = robot.n_joints
+    return protocol.Sensor(seq=0, stamp_ns=0, sim_time=0.0, ack=0, q=robot.crawl(),
                            dq=np.zeros(n), stiffness=np.ones(n), imu_angle=np.array([0, 0.5, 0]),
                            gyro=np.zeros(3), acc=np.array([0, 0, 9.81]), contacts=0b1111)
 
@@ -45,7 +45,7 @@ def _measure(session, seconds: float, warmup: float = 1.0) -> np.ndarray:
     def on_cmd(sample):
         raw = sample.payload.to_bytes()
         now = time.monotonic_ns()
-        ack = protocol.decode_command(raw).ack if len(raw) == protocol.COMMAND_SIZE else (
+        ack = protocol.decode_command(raw, robot.n_joints).ack if len(raw) == protocol.command_size(robot.n_joints) else (
             protocol.HEADER.unpack_from(raw)[5])
         box.setdefault(ack, now)
         got.set()

@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 from crawld.daemon.loop import Ticker
-from crawld.daemon.rt import gc_guard, realtime_setup
+from crawld.rt import gc_guard, realtime_setup
 
 
 def _us(samples_ns: np.ndarray) -> dict:

@@ -22,7 +22,7 @@ import numpy as np
 
 from bridges.sim import make_world
 from bridges.world import World, crawl_posture_vector
-from crawld.robots.nao import joints as robot
+from crawld.robots import NAO as robot
 from crawld.config import Config
 
 TARGET = {"pybullet": 20.0, "mujoco": 50.0}  # DESIGN.md; issue 15 for MuJoCo
@@ -45,19 +45,19 @@ def open_loop_crawl(periods: int, period: float, elbow_lift: float = L_ELB) -> n
         x, swing = np.cos(phase), np.maximum(0.0, -np.sin(phase))
         s = limb[0]
         if limb.endswith("Arm"):
-            out[:, robot.INDEX[s + "ShoulderPitch"]] -= A_ARM * x
-            elbow = robot.INDEX[s + "ElbowRoll"]  # bends negative on the left, positive right
-            out[:, elbow] -= robot.MIRROR[elbow] * elbow_lift * swing
+            out[:, robot.index[s + "ShoulderPitch"]] -= A_ARM * x
+            elbow = robot.index[s + "ElbowRoll"]  # bends negative on the left, positive right
+            out[:, elbow] -= robot.mirror[elbow] * elbow_lift * swing
         else:
-            out[:, robot.INDEX[s + "HipPitch"]] -= A_LEG * x
-    return robot.clip_to_limits(out)
+            out[:, robot.index[s + "HipPitch"]] -= A_LEG * x
+    return robot.clip(out)
 
 
 def _interleaved(measured: World, replay: World, commands: np.ndarray, period: float) -> dict:
     """Per period: the measured world does apply + step + sensors, the replay world (same seed,
     so the same physics) does apply + bare engine steps, timed alone. Interleaving them
     exposes both to the same load from other processes on the box."""
-    one = np.ones(robot.N_JOINTS)
+    one = np.ones(robot.n_joints)
     n = round(period * replay.cfg.sim.physics_hz)
     clock, cpu = time.perf_counter, time.process_time
     keys = ("apply", "step", "sensors", "wall", "cpu", "physics", "physics_cpu")

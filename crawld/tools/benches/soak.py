@@ -26,6 +26,7 @@ import time
 import numpy as np
 
 from crawld.link import protocol
+from crawld.robots import NAO
 from crawld.link.zsession import free_port, open_session, query_json
 
 ROBOT = "soak"
@@ -55,7 +56,7 @@ class _Peer:
 
     def _on_cmd(self, sample) -> None:
         try:
-            stamp = protocol.decode_command(sample.payload.to_bytes()).stamp_ns
+            stamp = protocol.decode_command(sample.payload.to_bytes(), NAO.n_joints).stamp_ns
         except protocol.ProtocolError:
             return
         with self._lock:

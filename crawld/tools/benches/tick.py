@@ -1,7 +1,7 @@
 """`crawld bench tick`: µs per crawling control tick, `Controller.update` as the daemon calls it
 (heading estimate, fall check, steering, measured x, CPG, extended map, limits), against the
-same tick through the readable functions (crawld.extended, crawld.safety, crawld.heading in
-NumPy: what the controller ran before crawld.tick) measured in the same run.
+same tick through the readable functions (crawld.core.extended, crawld.core.safety, crawld.core.heading in
+NumPy: what the controller ran before crawld.core.tick) measured in the same run.
 
 The robot is synthetic: it reaches each target exactly, with a noisy gyro and a lurching
 torso, so every part of the tick has work to do. Both paths start from the same state and are
@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from crawld.core import extended, heading, safety
-from crawld.robots.nao import posture, joints as robot
+from crawld.robots import NAO as robot
 from crawld.config import Config
 from crawld.daemon.controller import Controller
 from crawld.link.protocol import Sensor
@@ -37,7 +37,7 @@ class Robot:
 
     def sample(self, q: np.ndarray) -> Sensor:
         self.k += 1
-        t, n = self.k * self.period, robot.N_JOINTS
+        t, n = self.k * self.period, robot.n_joints
         return Sensor(seq=self.k, stamp_ns=0, sim_time=t, ack=self.k - 1, q=q.copy(),
                       dq=np.zeros(n), stiffness=np.ones(n),
                       imu_angle=np.array([0.05 * math.sin(5 * t), 1.0 + 0.03 * math.cos(5 * t),
@@ -74,17 +74,17 @@ def readable_update(c: Controller, s: Sensor, dt: float):
     if safety.fallen(s.imu_angle, cfg.safety) or s.contact("Torso") or s.contact("Head"):
         c.set_fault("fallen")
     c._ramps(dt)
-    ones = np.ones(robot.N_JOINTS)
+    ones = np.ones(robot.n_joints)
     al, ar, stride, sweep = c._steer(dt)
-    x_meas = (extended.measured_x(s.q, c.posture, cfg.extended, stride)
+    x_meas = (extended.measured_x(robot, s.q, c.posture, cfg.extended, stride)
               if cfg.feedback.measured else None)
     if c.speed > 0:
         c.cpg.advance(dt, c.speed, x_meas)
-    q = extended.joint_targets(c.cpg.x, c.cpg.y, c.posture, cfg.extended,
+    q = extended.joint_targets(robot, c.cpg.x, c.cpg.y, c.posture, cfg.extended,
                                cfg.cpg.omega_swing * max(c.speed, 1e-3), cfg.cpg.mu, al, ar,
                                stride, sweep)
     q = c.posture + c.engage * (q - c.posture)
-    q = safety.limit(q, c.q_cmd, safety.slew_step(dt, cfg.safety.slew_scale))
+    q = safety.limit(robot, q, c.q_cmd, safety.slew_step(robot, dt, cfg.safety.slew_scale))
     c.q_cmd, c.stiff_cmd = q, np.clip(ones, 0.0, 1.0)
     return c.q_cmd, c.stiff_cmd
 
@@ -93,7 +93,7 @@ def crawling(cfg: Config, seed: int = 1) -> tuple[Controller, Robot, Sensor]:
     """A controller 2 s into the crawl (posture reached and held, engage ramped up)."""
     period = 1.0 / cfg.loop.rate_hz
     c, rob = Controller(cfg, np.random.default_rng(seed)), Robot(period)
-    s = rob.sample(posture.crawl())
+    s = rob.sample(robot.crawl())
     c.update(s, period)
     c.command("mode", "start")
     # this robot's gyro wobbles, so the posture waits out its 3 × calibrate_s before the crawl
@@ -167,7 +167,7 @@ def main(args, cfg: Config) -> int:
     fast = _time(Controller.update, c, rob, rob.sample(c.q_cmd), ticks)
     cold_ticks = min(ticks, COLD_TICKS)
     cold = _time(Controller.update, c, rob, rob.sample(c.q_cmd), cold_ticks, COLD_GAP_S)
-    cpg = _time(_cpg_only, c, rob, s, ticks)  # the floor: the part crawld.cpg already compiled
+    cpg = _time(_cpg_only, c, rob, s, ticks)  # the floor: the part crawld.core.cpg already compiled
     c, rob, s = crawling(cfg)
     _time(readable_update, c, rob, s, 200)
     base = _time(readable_update, c, rob, rob.sample(c.q_cmd), base_ticks)

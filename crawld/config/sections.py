@@ -1,17 +1,12 @@
-"""Typed configuration: pydantic v2 models, TOML files, ``--set section.key=value`` overrides.
-
-Defaults work with no file at all; ``config/default.toml`` restates them with the paper's
-equation for each. Validation errors name the TOML key, the bad value and the allowed range.
-"""
+"""The config's sections as typed pydantic models: one per concern, each field with its
+default, its range and the equation or reason behind it (config/default.toml restates them)."""
 
 from __future__ import annotations
 
 import math
-import tomllib
-from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 PI = math.pi
 
@@ -22,6 +17,15 @@ class _Section(BaseModel):
 
 class RobotConfig(_Section):
     name: str = Field("nao", pattern=r"^[A-Za-z0-9_-]+$", description="key prefix crawl/{name}/")
+    model: str = Field("nao", description="the robot driven: a folder of crawld/robots/")
+
+    @field_validator("model")
+    @classmethod
+    def _known_model(cls, v: str) -> str:
+        from crawld import robots  # the robot folders, listed when asked (no import cycle)
+        if v not in robots.available():
+            raise ValueError(f"allowed: {', '.join(robots.available())}")
+        return v
 
 
 class CpgConfig(_Section):
@@ -74,7 +78,7 @@ class ExtendedConfig(_Section):
 
 
 class GripConfig(_Section):
-    """Knee lift on demand (crawld.grip): the lift that keeps the crawl up on grippy floors
+    """Knee lift on demand (crawld.core.grip): the lift that keeps the crawl up on grippy floors
     blurs the limit cycle on the others, so it is switched in only when the torso's pitch range
     per gait cycle says the knee sticks."""
 
@@ -90,7 +94,7 @@ class GripConfig(_Section):
 
 
 class TurnConfig(_Section):
-    """Turning (eq 9) and the closed steering loop (crawld.steering): turn ∈ [−1, 1] is a
+    """Turning (eq 9) and the closed steering loop (crawld.core.steering): turn ∈ [−1, 1] is a
     yaw-rate set-point turn × max_rate_dps, tracked from the gyroscope; "open" is the paper's
     eq 9 mapping of turn to Al, Ar (and/or stride asymmetry, by `method`)."""
 
@@ -148,7 +152,7 @@ class TurnConfig(_Section):
 
 
 class ImuConfig(_Section):
-    """Heading and yaw-rate estimation (crawld.heading) from the gyroscope and IMU angles."""
+    """Heading and yaw-rate estimation (crawld.core.heading) from the gyroscope and IMU angles."""
 
     bias_tau_s: float = Field(5.0, gt=0, le=3600, description="gyro bias averaging while still, s")
     calibrate_s: float = Field(2.0, ge=0, le=60, description="the crawl posture is held still "
@@ -188,7 +192,7 @@ class CommandConfig(_Section):
 
 
 class LoopConfig(_Section):
-    """The control loop's clock and its real-time set-up (crawld.loop, crawld.rt)."""
+    """The control loop's clock and its real-time set-up (crawld.daemon.loop, crawld.rt)."""
 
     rate_hz: float = Field(100.0, ge=10, le=1000)
     # 300 µs covers this box's clock_nanosleep wake-up latency under load (p99 ~140 µs,
@@ -207,19 +211,19 @@ class LoopConfig(_Section):
 class DaemonConfig(_Section):
     bridge_timeout_ms: float = Field(100.0, ge=5, le=10000)
     posture_s: float = Field(2.0, gt=0, le=60, description="interpolate to the crawl posture")
-    # rest and getting up play the keyframes of crawld/posture.py (REST, GETUP) over these
+    # rest and getting up play the keyframes of crawld/robots/nao/posture.py (REST, GETUP) over these
     rest_s: float = Field(5.0, gt=0, le=60, description="lower from hands and knees to the "
-                          "belly (posture.REST), s")
+                          "belly (robot.rest), s")
     rest_relax_s: float = Field(1.0, gt=0, le=30, description="then ramp stiffness to 0, s")
     getup_s: float = Field(10.0, gt=0, le=120, description="`start` lying prone: back up to "
-                           "hands and knees (posture.GETUP), s")
+                           "hands and knees (robot.getup), s")
     state_hz: float = Field(20.0, ge=1, le=200, description="rate of crawl/{robot}/state")
     autostart: bool = Field(False, description="start crawling once the bridge is up")
 
 
 class SafetyConfig(_Section):
     slew_scale: float = Field(1.0, gt=0, le=1.0, description="per-tick slew = scale·vmax·dt")
-    # Tilts from the IMU angles (crawld.safety.tilts). The key keeps its old name: it is the
+    # Tilts from the IMU angles (crawld.core.safety.tilts). The key keeps its old name: it is the
     # lateral tilt (the torso's left-right axis above/below horizontal), not the Euler roll.
     max_roll_deg: float = Field(40.0, gt=0, le=90, description="|lateral tilt| beyond this → "
                                 "fall, ° (any posture, also lying prone)")
@@ -293,7 +297,7 @@ class ZenohConfig(_Section):
 
 
 class TelemetryConfig(_Section):
-    """Rerun telemetry (crawld.telemetry): off the control thread, bounded, dropping."""
+    """Rerun telemetry (crawld.telemetry.stream): off the control thread, bounded, dropping."""
 
     rerun: str = "off"
     decimation: int = Field(1, ge=1, le=1000, description="log every n-th tick")
@@ -304,7 +308,7 @@ class TelemetryConfig(_Section):
                             "chunks: a smaller file and less CPU than a live view's batch)")
     save_flush_s: float = Field(10.0, gt=0, le=60, description="save=: longest a logged tick "
                                 "waits to be written")
-    urdf: str = Field("", description="URDF shown in 3D; empty = crawld.robot.urdf_path()")
+    urdf: str = Field("", description="URDF shown in 3D; empty = the robot model's own")
     grpc_port: int = Field(9876, ge=1, le=65535, description="--rerun serve: gRPC port")
     web_port: int = Field(9090, ge=1, le=65535, description="--rerun serve: web viewer port")
     trail_s: float = Field(3.0, gt=0, le=600, description="phase-portrait trail in the viewer, s")
@@ -320,110 +324,3 @@ class TelemetryConfig(_Section):
         "chunk in memory (grows); none: no footer")
     serve_memory_mb: int = Field(16, ge=1, le=65536, description="--rerun serve: MiB of the "
                                  "run the gRPC server keeps for late viewers (oldest dropped)")
-
-
-class Config(_Section):
-    robot: RobotConfig = RobotConfig()
-    cpg: CpgConfig = CpgConfig()
-    feedback: FeedbackConfig = FeedbackConfig()
-    extended: ExtendedConfig = ExtendedConfig()
-    grip: GripConfig = GripConfig()
-    turn: TurnConfig = TurnConfig()
-    imu: ImuConfig = ImuConfig()
-    commands: CommandConfig = CommandConfig()
-    loop: LoopConfig = LoopConfig()
-    daemon: DaemonConfig = DaemonConfig()
-    safety: SafetyConfig = SafetyConfig()
-    bridge: BridgeConfig = BridgeConfig()
-    sim: SimConfig = SimConfig()
-    naoqi: NaoqiConfig = NaoqiConfig()
-    lola: LolaConfig = LolaConfig()
-    zenoh: ZenohConfig = ZenohConfig()
-    telemetry: TelemetryConfig = TelemetryConfig()
-
-
-class ConfigError(ValueError):
-    """Every problem of a config, one line each: key, bad value, allowed range."""
-
-    def __init__(self, problems: list[str]):
-        self.problems = problems
-        super().__init__("\n".join(problems))
-
-
-def _ranges(model: type[BaseModel], path: tuple) -> str:
-    """'allowed: 0 < x <= 1000' for the field at path, from its declared constraints."""
-    for part in path[:-1]:
-        f = model.model_fields.get(part)
-        if f is None or not isinstance(f.annotation, type) or not issubclass(f.annotation, BaseModel):
-            return ""
-        model = f.annotation
-    field = model.model_fields.get(path[-1]) if path else None
-    if field is None:
-        return ""
-    bounds = []
-    for m in field.metadata:
-        for attr, sym in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<=")):
-            v = getattr(m, attr, None)
-            if v is not None:
-                bounds.append(f"{sym} {v}")
-    return f" (allowed: {' and '.join(bounds)})" if bounds else ""
-
-
-def _explain(err: ValidationError) -> list[str]:
-    out = []
-    for e in err.errors():
-        key = ".".join(str(p) for p in e["loc"])
-        val = e.get("input")
-        rng = _ranges(Config, tuple(e["loc"]))
-        shown = "" if isinstance(val, dict) else f" = {val!r}"
-        out.append(f"{key or '<root>'}{shown}: {e['msg']}{rng}")
-    return out
-
-
-def parse_value(text: str):
-    """A --set value read as TOML (numbers, booleans, arrays, quoted strings), else a string."""
-    try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        return text
-
-
-def apply_set(data: dict, assignment: str) -> None:
-    """Apply one ``section.key=value`` override into a nested dict (in place)."""
-    if "=" not in assignment:
-        raise ConfigError([f"--set {assignment!r}: expected section.key=value"])
-    key, _, text = assignment.partition("=")
-    parts = key.strip().split(".")
-    if len(parts) < 2 or not all(parts):
-        raise ConfigError([f"--set {key!r}: expected section.key=value"])
-    node = data
-    for p in parts[:-1]:
-        node = node.setdefault(p, {})
-        if not isinstance(node, dict):
-            raise ConfigError([f"--set {key!r}: {p} is not a section"])
-    node[parts[-1]] = parse_value(text.strip())
-
-
-def load(path: str | Path | None = None, sets: list[str] | tuple = ()) -> Config:
-    """Effective config: defaults ← TOML file ← --set overrides. Raises ConfigError."""
-    data: dict = {}
-    if path:
-        try:
-            data = tomllib.loads(Path(path).read_text())
-        except FileNotFoundError:
-            raise ConfigError([f"{path}: no such file"]) from None
-        except tomllib.TOMLDecodeError as e:
-            raise ConfigError([f"{path}: not valid TOML: {e}"]) from None
-    for s in sets:
-        apply_set(data, s)
-    try:
-        return Config.model_validate(data)
-    except ValidationError as e:
-        raise ConfigError(_explain(e)) from None
-
-
-def to_toml(cfg: Config) -> str:
-    """The effective config as TOML (what `crawld config show` prints)."""
-    import tomli_w
-
-    return tomli_w.dumps(cfg.model_dump())
