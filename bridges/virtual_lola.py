@@ -72,8 +72,6 @@ class VirtualLola:
         self.conn_valid = 0  # good frames sent on this connection
         self.conn_replies = 0
         crawl = robot.crawl()
-        from crawld.robots import NAO as robot
-
         self.q = np.array([crawl[robot.index[n]] for n in JOINTS])
         self.target, self.stiffness = self.q.copy(), np.zeros(len(JOINTS))
         self.record = open(record, "a", buffering=1) if record else None

@@ -30,10 +30,16 @@ REALTIME = {"test_daemon_e2e", "test_daemon_notify", "test_latency_bench", "test
             "test_naoqi_bridge", "test_naoqi_e2e", "test_naoqi_virtual", "test_notify_sdnotify"}
 
 
+# In tests/reliability/ but bounding no time (every wait is a functional deadline of seconds):
+# it runs beside the physics, not in the serial pass.
+NOT_REALTIME = {"test_command_fuzz"}
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         path = item.path
-        if path.parent.name == "reliability" or path.stem in REALTIME:
+        if (path.parent.name == "reliability" and path.stem not in NOT_REALTIME
+                or path.stem in REALTIME):
             item.add_marker(pytest.mark.realtime)
 
 
