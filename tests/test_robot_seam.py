@@ -104,7 +104,8 @@ def test_a_robot_folder_whose_tables_do_not_fit_is_refused_by_name():
     good = dict(name="bad", names=("LHipPitch",), lower=np.array([-1.0]),
                 upper=np.array([1.0]), velocity=np.array([1.0]), effort=np.array([1.0]),
                 mirror=np.array([1.0]), main_joint={}, map_index=np.zeros(12, dtype=np.int64),
-                crawl_posture=np.array([0.0]))
+                crawl_posture=np.array([0.0]), rest=(("down", np.array([0.5]), 1.0),),
+                getup=(("up", None, 1.0),))
     robots.Robot(**good)
     with pytest.raises(ValueError, match="upper has shape"):
         robots.Robot(**{**good, "upper": np.array([1.0, 2.0])})
@@ -112,6 +113,10 @@ def test_a_robot_folder_whose_tables_do_not_fit_is_refused_by_name():
         robots.Robot(**{**good, "map_index": np.full(12, 3, dtype=np.int64)})
     with pytest.raises(ValueError, match="crawl posture lies outside"):
         robots.Robot(**{**good, "crawl_posture": np.array([2.0])})
+    with pytest.raises(ValueError, match="rest needs keyframes"):
+        robots.Robot(**{**good, "rest": ()})
+    with pytest.raises(ValueError, match="getup needs keyframes"):
+        robots.Robot(**{**good, "getup": (("up", np.zeros(3), 1.0),)})
     with pytest.raises(ValueError, match="no __init__.py"):
         robots.load(Path(__file__).parent / "data")
 

@@ -39,8 +39,8 @@ class Robot:
     main_joint: dict[str, str]  # CPG cell (crawld.core.gaits.LIMBS) → the pitch joint it drives
     map_index: np.ndarray  # int64 (2·len(ROLES),): L, R body index of each of ROLES
     crawl_posture: np.ndarray  # what the CPG oscillates around (§III-A)
-    rest: tuple[Keyframe, ...] = ()  # lying down from the crawl posture (`rest`)
-    getup: tuple[Keyframe, ...] = ()  # from lying prone back to the crawl posture (`start`)
+    rest: tuple[Keyframe, ...]  # lying down from the crawl posture (`rest`)
+    getup: tuple[Keyframe, ...]  # from lying prone back to the crawl posture (`start`)
     urdf: str = ""  # path of its model
     mass_kg: float = 0.0
     extra: dict = field(default_factory=dict)  # what only this robot's own bridges read
@@ -60,6 +60,14 @@ class Robot:
                              f"indices in 0..{n - 1} (L, R of each of {', '.join(ROLES)})")
         if not np.all((self.crawl_posture >= self.lower) & (self.crawl_posture <= self.upper)):
             raise ValueError(f"robot {self.name}: the crawl posture lies outside the joint range")
+        for seq in ("rest", "getup"):  # played by `rest` and `start`: never empty, whole-body
+            frames = getattr(self, seq)
+            if not frames or any(f[1] is not None and np.shape(f[1]) != (n,) or not f[2] > 0
+                                 for f in frames):
+                raise ValueError(f"robot {self.name}: {seq} needs keyframes (label, posture of "
+                                 f"{n} joints or None, weight > 0)")
+        if self.rest[-1][1] is None:
+            raise ValueError(f"robot {self.name}: rest must end in a posture (lying prone)")
 
     @cached_property
     def n_joints(self) -> int:
