@@ -71,7 +71,11 @@ def test_push_faults_fallen_within_100_ms_holds_then_relaxes_without_a_command_s
     print(f"fall: {n} commands in the {window:g} s after the fault ({n / window:.0f}/s at "
           f"{rate:g} Hz)")
     assert 0.8 * rate * window <= n <= rate * window + 2
-    assert np.all(np.diff([c.seq for c in fault_cmds]) == 1)
+    # one command per tick, each once, in order: the daemon numbers what it publishes, so a
+    # gap is a sample the observer lost (control traffic drops on congestion, by design), never
+    # a second command for a tick
+    gaps = np.diff([c.seq for c in fault_cmds])
+    assert np.all(gaps >= 1) and np.sum(gaps - 1) <= 0.2 * rate * window, gaps
     for c in fault_cmds:
         np.testing.assert_array_equal(c.q, fault_cmds[0].q)
     held = [c for c in fault_cmds if c.stamp_ns / 1e9 < since + FALL_HOLD_S - 0.02]
