@@ -121,7 +121,7 @@ class World:
         jitter = np.random.default_rng(self.seed).uniform(-1, 1, robot.n_joints)
         q0 = robot.clip(crawl + sim.spawn_jitter * jitter)
         q0[R_HYP] = q0[L_HYP]
-        self._place(*robot.extra["spawn_pose"](q0), q0)
+        self._place(*robot.spawn_pose(q0), q0)
         self._state = self._base_state()
         self._ref = q0.copy()
         self.apply(crawl, np.ones(robot.n_joints))

@@ -12,7 +12,7 @@ import pytest
 from crawld.daemon import commands
 from crawld.core import heading, steering, turning
 from crawld.config import CommandConfig, ExtendedConfig, ImuConfig, TurnConfig
-from crawld.robots.nao.kinematics import rot_x, rot_y, rot_z
+from crawld.core.rotations import rot_x, rot_y, rot_z
 
 DT = 0.01
 PITCH = math.radians(57.0)  # the crawl posture's torso pitch

@@ -19,9 +19,12 @@ from crawld.config import ExtendedConfig
 
 ARM = [0, 1]  # cells LArm, RArm
 LEG = [2, 3]  # cells LLeg, RLeg
-# (L, R) rows of a robot's map_index for each joint role (crawld.robots.ROLES)
-SHOULDER_PITCH, HIP_PITCH, ELBOW_ROLL = slice(0, 2), slice(2, 4), slice(4, 6)
-SHOULDER_ROLL, HIP_ROLL, KNEE_PITCH = slice(6, 8), slice(8, 10), slice(10, 12)
+# The joints the map drives (Fig 4 right), each a left and a right one: a robot's map_index
+# (crawld.robots.Robot) lists their body-order indices as L, R of each role in this order.
+ROLES = ("ShoulderPitch", "HipPitch", "ElbowRoll", "ShoulderRoll", "HipRoll", "KneePitch")
+# (L, R) rows of map_index of each role
+SHOULDER_PITCH, HIP_PITCH, ELBOW_ROLL, SHOULDER_ROLL, HIP_ROLL, KNEE_PITCH = (
+    slice(2 * i, 2 * i + 2) for i in range(len(ROLES)))
 SIDE = np.array([1.0, -1.0])  # left/right mirror of roll joints: + is outward on both sides
 
 

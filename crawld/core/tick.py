@@ -28,9 +28,14 @@ import numpy as np
 from numba import njit
 
 from crawld.config import ExtendedConfig
+from crawld.core import extended
 
-# Rows of a robot's map_index (L then R of each of crawld.robots.ROLES).
+# Rows of a robot's map_index (L then R of each of extended.ROLES). Literals, not imported:
+# a cached kernel would not see a change made in another file (numba#1833); checked below.
 SHOULDER_PITCH, HIP_PITCH, ELBOW_ROLL, SHOULDER_ROLL, HIP_ROLL, KNEE_PITCH = 0, 2, 4, 6, 8, 10
+assert (SHOULDER_PITCH, HIP_PITCH, ELBOW_ROLL, SHOULDER_ROLL, HIP_ROLL, KNEE_PITCH) == tuple(
+    getattr(extended, n).start for n in ("SHOULDER_PITCH", "HIP_PITCH", "ELBOW_ROLL",
+                                         "SHOULDER_ROLL", "HIP_ROLL", "KNEE_PITCH"))
 
 # Slots of the map's parameter array, built by `map_params`.
 (P_SHOULDER_AMP, P_HIP_AMP, P_GAMMA, P_TAU, P_ELBOW_GAIN, P_SHOULDER_ROLL_AMP,

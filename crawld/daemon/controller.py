@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from crawld.core import gaits, keyframes, safety, tick, turning
+from crawld.core import extended, gaits, keyframes, safety, tick, turning
 from crawld import robots
 from crawld.robots import Robot
 from crawld.core.grip import GripMonitor
@@ -78,7 +78,7 @@ class Controller:
         self._map_lift = tick.map_params(cfg.extended.model_copy(update={
             "knee_lift_roll": g.lift_roll, "knee_lift_knee": g.lift_knee, "knee_lift_tau": g.lift_tau}))
         self._posture_lift = self.posture.copy()
-        self._posture_lift[robot.map_index[tick.HIP_PITCH:tick.HIP_PITCH + 2]] = g.hip_pitch
+        self._posture_lift[robot.map_index[extended.HIP_PITCH]] = g.hip_pitch
         self.grip, self.knee_lift = GripMonitor(cfg.grip), False  # knee lift on demand
         self._joints = robot.map_index
         self._out = tick.Buffers(robot.n_joints)

@@ -12,17 +12,15 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import re
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
+from crawld.core.extended import ROLES
 from crawld.core.keyframes import Keyframe
-
-# The extended map's joint roles (Fig 4 right), each a left and a right joint: `map_index`
-# lists their body-order indices as L, R of each role in this order (crawld.core.tick's rows).
-ROLES = ("ShoulderPitch", "HipPitch", "ElbowRoll", "ShoulderRoll", "HipRoll", "KneePitch")
 
 
 @dataclass(frozen=True, eq=False)
@@ -43,7 +41,9 @@ class Robot:
     getup: tuple[Keyframe, ...]  # from lying prone back to the crawl posture (`start`)
     urdf: str = ""  # path of its model
     mass_kg: float = 0.0
-    extra: dict = field(default_factory=dict)  # what only this robot's own bridges read
+    # (height, pitch) of the torso that puts the robot on hands and knees on the plane from a
+    # joint vector: where the simulated worlds spawn it (None: a robot with no simulation)
+    spawn_pose: Callable[[np.ndarray], tuple[float, float]] | None = None
 
     def __post_init__(self):
         """A robot folder's tables are checked once, when it loads: a wrong one names itself."""
@@ -91,10 +91,17 @@ class Robot:
 
     def vector(self, values: dict[str, float], default: float = 0.0) -> np.ndarray:
         """Body-order vector from {joint name: value}; an unknown name is a KeyError."""
-        q = np.full(self.n_joints, default, dtype=float)
-        for n, v in values.items():
-            q[self.index[n]] = v
-        return q
+        return vector(self.names, values, default)
+
+
+def vector(names: tuple[str, ...], values: dict[str, float], default: float = 0.0) -> np.ndarray:
+    """Vector in `names` order from {joint name: value} (for a robot folder building its
+    postures before its Robot exists); an unknown name is a KeyError."""
+    q = np.full(len(names), default, dtype=float)
+    index = {n: i for i, n in enumerate(names)}
+    for n, v in values.items():
+        q[index[n]] = v
+    return q
 
 
 def map_index(names: tuple[str, ...]) -> np.ndarray:

@@ -21,8 +21,7 @@ ROBOT = robots.Robot(
     getup=posture.resolved(posture.GETUP),
     urdf=joints.urdf_path(),
     mass_kg=joints.TOTAL_MASS_KG,
-    # the simulated worlds' spawn (fists and knee pads on the plane) and their point kinematics
-    extra={"spawn_pose": kinematics.spawn_pose, "joint_frames": kinematics.joint_frames},
+    spawn_pose=kinematics.spawn_pose,  # fists and knee pads on the plane
 )
 for a in (ROBOT.lower, ROBOT.upper, ROBOT.velocity, ROBOT.effort, ROBOT.mirror, ROBOT.map_index,
           ROBOT.crawl_posture):

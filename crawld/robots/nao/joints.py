@@ -81,12 +81,6 @@ def clip_to_limits(q: np.ndarray) -> np.ndarray:
     return np.minimum(np.maximum(q, LOWER), UPPER)
 
 
-def vector(values: dict[str, float], default: float = 0.0) -> np.ndarray:
-    """Body-order vector from a {joint name: value} mapping; unknown names are an error."""
-    q = np.full(N_JOINTS, default, dtype=float)
-    for name, v in values.items():
-        q[INDEX[name]] = v
-    return q
 
 
 def urdf_path() -> str:

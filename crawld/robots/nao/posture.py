@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from crawld import robots
 from crawld.robots.nao import joints as robot
 
 # Left side; the right side is mirrored through robot.MIRROR.
@@ -30,7 +31,7 @@ def mirrored(left: dict[str, float], head: dict[str, float] | None = None) -> np
     for name, v in left.items():
         values["L" + name] = v
         values["R" + name] = v * robot.MIRROR[robot.INDEX["R" + name]]
-    return robot.clip_to_limits(robot.vector(values))
+    return robot.clip_to_limits(robots.vector(robot.NAMES, values))
 
 
 def crawl() -> np.ndarray:

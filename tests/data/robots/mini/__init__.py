@@ -26,21 +26,13 @@ def _table() -> list[tuple[str, float, float, float, float]]:
 
 _T = _table()
 NAMES = tuple(t[0] for t in _T)
-_I = {n: i for i, n in enumerate(NAMES)}
-
-
-def _vector(values: dict[str, float]) -> np.ndarray:
-    q = np.zeros(len(NAMES))
-    for n, v in values.items():
-        q[_I[n]] = v
-    return q
 
 
 # hands and knees: the same roles as the NAO's, its own angles (right rolls mirrored)
-CRAWL = _vector({"LShoulderPitch": 0.3, "RShoulderPitch": 0.3, "LElbowRoll": -0.05,
+CRAWL = robots.vector(NAMES, {"LShoulderPitch": 0.3, "RShoulderPitch": 0.3, "LElbowRoll": -0.05,
                  "RElbowRoll": 0.05, "LHipRoll": 0.2, "RHipRoll": -0.2, "LHipPitch": -0.8,
                  "RHipPitch": -0.8, "LKneePitch": 1.7, "RKneePitch": 1.7, "HeadPitch": -0.4})
-PRONE = _vector({"LShoulderPitch": 1.2, "RShoulderPitch": 1.2, "LHipPitch": 0.3,
+PRONE = robots.vector(NAMES, {"LShoulderPitch": 1.2, "RShoulderPitch": 1.2, "LHipPitch": 0.3,
                  "RHipPitch": 0.3, "LKneePitch": 0.2, "RKneePitch": 0.2})
 
 ROBOT = robots.Robot(
