@@ -175,7 +175,15 @@ class Daemon:
 
         leave_realtime()  # started by the loop thread: do not inherit its SCHED_FIFO / CPU
         period = 1.0 / self.cfg.daemon.state_hz
-        while not self._closed.wait(period):
+        deadline = time.monotonic()
+        # on deadlines, not a full period after each publish (that ran at 18.7-19.1 of 20 Hz);
+        # a publish more than a period late starts afresh from now rather than catching up
+        while True:
+            deadline, now = deadline + period, time.monotonic()
+            if deadline < now - period:
+                deadline = now
+            if self._closed.wait(max(0.0, deadline - now)):
+                break
             st = self.status()
             with self.lock:
                 st["cpg"] = {"x": self.ctl.cpg.x.round(4).tolist(), "y": self.ctl.cpg.y.round(4).tolist()}
