@@ -12,6 +12,7 @@ import sys
 
 _MCL_CURRENT = 1
 _MCL_FUTURE = 2
+_MCL_ONFAULT = 4  # Linux ≥ 4.4
 
 
 def _why(err: OSError) -> str:
@@ -40,14 +41,20 @@ def _pin(cpu: int) -> str:
 
 
 def _mlockall() -> str:
+    # On fault: a page is locked once touched, never paged out after. Without MCL_ONFAULT
+    # mlockall makes every mapping resident at once: the daemon's RSS went 245 MB → 2.9 GB
+    # (all of libllvmlite, zenoh's and Rerun's libraries, each thread's 64 MB malloc arena),
+    # more than a NAO V5 has. What the loop touches every tick is resident before it starts.
     try:
         libc = ctypes.CDLL(None, use_errno=True)  # the process image: libc included
-        rc = libc.mlockall(_MCL_CURRENT | _MCL_FUTURE)
+        rc = libc.mlockall(_MCL_CURRENT | _MCL_FUTURE | _MCL_ONFAULT)
     except (OSError, AttributeError):
         return "mlockall refused (no libc)"
     if rc != 0:
-        return f"mlockall refused ({errno.errorcode.get(ctypes.get_errno(), ctypes.get_errno())})"
-    return "mlockall granted"
+        err = ctypes.get_errno()
+        why = errno.errorcode.get(err, err)
+        return f"mlockall refused ({why}{': kernel without MCL_ONFAULT' if why == 'EINVAL' else ''})"
+    return "mlockall granted (on fault)"
 
 
 def realtime_setup(loop_cfg) -> str:

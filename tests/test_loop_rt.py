@@ -69,6 +69,35 @@ def test_granted_fifo_and_pinning_apply_to_the_calling_thread_and_helpers_can_le
     assert out["helper"]["after"] == [os.SCHED_OTHER, list(range(os.cpu_count()))]
 
 
+LOCK_CHILD = """
+import json, sys
+import numba, zenoh  # the daemon's big libraries: mapped, mostly never touched
+from crawld.config import LoopConfig
+from crawld.rt import realtime_setup
+def status(key):
+    for line in open("/proc/self/status"):
+        if line.startswith(key):
+            return int(line.split()[1]) / 1024
+before = status("VmRSS:")
+line = realtime_setup(LoopConfig(rt_priority=0, mlockall=True))
+print(json.dumps({"line": line, "before": before, "after": status("VmRSS:"),
+                  "mapped": status("VmSize:")}))
+"""
+
+
+def test_mlockall_locks_pages_as_touched_and_does_not_make_every_mapping_resident():
+    r = subprocess.run([sys.executable, "-c", LOCK_CHILD], cwd=ROOT, capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    if "refused" in out["line"]:
+        pytest.skip(f"mlockall not granted here: {out['line']}")
+    assert "mlockall granted (on fault)" in out["line"]
+    # a plain mlockall makes all mapped memory resident (here ≈ 250 MB more)
+    assert out["mapped"] > out["before"] + 200, out
+    assert out["after"] < out["before"] + 50, out
+
+
 def test_nothing_configured_changes_nothing_and_says_so():
     line = realtime_setup(LoopConfig(rt_priority=0, cpu=-1, mlockall=False, gc_freeze=False,
                                      gil_switch_us=5000))

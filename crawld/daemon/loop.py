@@ -54,8 +54,10 @@ class LoopStats:
         self.rate_hz = float(rate_hz)
         self.ticks = 0
         self.overruns = 0
-        self._jitter = np.zeros(capacity, np.int64)
-        self._compute = np.zeros(capacity, np.int64)
+        # np.full writes every page now; np.zeros (calloc) would map them as the ring first
+        # fills, a page fault in the loop every 512 ticks for 11 minutes at 100 Hz
+        self._jitter = np.full(capacity, 0, np.int64)
+        self._compute = np.full(capacity, 0, np.int64)
         self._cap = capacity
         self._nj = 0
         self._nc = 0

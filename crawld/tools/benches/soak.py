@@ -8,7 +8,9 @@ bridge/command and times the interval between commands from their CLOCK_MONOTONI
 window. If the robot falls or the bridge drops out (the gait is still being tuned), the fault
 is counted, the sim reset and the crawl started again, so the soak keeps crawling. RSS growth
 is reported from the start and from the end of a warm-up (numba JIT, Rerun's buffers and
-zenoh's pools fill once), with a least-squares slope.
+zenoh's pools fill once), with a least-squares slope. Each window also records the host's
+steal, the daemon's page faults and its loop thread's involuntary switches
+(crawld.tools.benches.disturb), which name a cause for each window with overruns.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import time
 import numpy as np
 
 from crawld.link import protocol
+from crawld.tools.benches import disturb
 from crawld.robots import NAO
 from crawld.link.zsession import free_port, open_session, query_json
 
@@ -181,6 +184,7 @@ def main(args, cfg) -> int:
     try:
         _start_crawling(peer)
         peer.take_stamps()
+        counters, last_overruns = disturb.Counters(daemon.pid), 0
         t0 = time.monotonic()
         nxt = t0
         while True:
@@ -203,13 +207,16 @@ def main(args, cfg) -> int:
                    "cmd_interval_us": _deviation_us(intervals, period_us, min_n=2),
                    "commands": int(len(stamps)), "telemetry_drops": st.get("telemetry_drops"),
                    "load1": round(os.getloadavg()[0], 2),
-                   "rrd_mb": round(os.path.getsize(rrd) / 2**20, 2) if os.path.exists(rrd) else None}
+                   "rrd_mb": round(os.path.getsize(rrd) / 2**20, 2) if os.path.exists(rrd) else None,
+                   **counters.window()}
+            row["overruns_new"] = (row["overruns"] or 0) - last_overruns
+            last_overruns = row["overruns"] or 0
             samples.append(row)
             ci = row["cmd_interval_us"]
             print(f"  {t:7.1f} s  rss daemon {row['daemon_rss_mb']:.1f} MB bridge "
                   f"{row['bridge_rss_mb']:.1f} MB  overruns {row['overruns']}  jitter p99 "
                   f"{(row['jitter_us'] or {}).get('p99')} µs  cmd interval p99 {ci['p99']} µs  "
-                  f"{row['mode']}  load {row['load1']}", flush=True)
+                  f"{row['mode']}  load {row['load1']}  steal {row['steal_ms']} ms", flush=True)
             if st.get("mode") == "fault":
                 _recover(peer, st, events, t)
             if t >= total:
@@ -247,6 +254,7 @@ def _result(minutes, samples, events, all_intervals, warmup, period_us, cfg, rer
             "p99_per_window_max": max((s["cmd_interval_us"]["p99"] or 0) for s in samples)},
         "commands": int(len(intervals)),
         "faults": events,
+        "disturbances": disturb.attribute(samples, 1e3 / cfg.loop.rate_hz),
         "telemetry": {"rerun": rerun, "rrd_mb": last["rrd_mb"],
                       "drops": last["telemetry_drops"]},
         "load1": {"min": min(loads), "mean": round(sum(loads) / len(loads), 2), "max": max(loads)},
@@ -266,5 +274,8 @@ def _print(out: dict) -> None:
           f"{b['growth_after_warmup_mb']} MB after warm-up, slope {b['slope_mb_per_min']} MB/min)")
     print(f"  loop: {out['ticks']} ticks, {out['overruns']} overruns, wake-up jitter "
           f"{out['jitter_us']}, command interval deviation {out['cmd_interval_us']} µs")
+    dist = out["disturbances"]
+    print(f"  overruns by window: {dist['windows']}; unexplained {dist['unexplained_overruns']} "
+          f"(steal in quiet windows: median {dist['quiet_steal_ms_median']} ms)")
     print(f"  faults: {len(out['faults'])} {out['faults']}; telemetry {out['telemetry']}; load "
           f"{out['load1']} on {out['cpus']} cpus; exit codes {out['exit']}")
