@@ -144,3 +144,86 @@ def test_buffers_never_hand_out_the_array_the_tick_reads_as_q_prev():
     first = b.other_than(None)
     second = b.other_than(first)
     assert second is not first and b.other_than(second) is first
+
+
+def _step_inputs(cfg, x, y, q_meas, speed, steps, measured):
+    from crawld.config import Config
+    c = Config()
+    cp = tick.cpg_params(c.cpg, c.feedback)
+    cp[tick.C_STEPS], cp[tick.C_MEASURE] = steps, measured
+    cp[tick.C_OMEGA_STANCE], cp[tick.C_OMEGA_SWING] = speed * c.cpg.omega_stance, speed * c.cpg.omega_swing
+    return c, cp
+
+
+@settings(max_examples=60, deadline=None)
+@given(cells, cells, joint_vectors, st.floats(0.05, 1.6), st.integers(0, 12), st.booleans(),
+       st.floats(0.5, 1.0), st.floats(0.5, 1.0), st.floats(0.0, 0.25), st.floats(0.0, 0.25),
+       extended_configs())
+def test_crawl_step_is_measured_x_then_cpg_advance_then_the_map_bit_for_bit(
+        x, y, q_meas, speed, steps, measured, kl, kr, al, ar, cfg):
+    from crawld.core.cpg import Cpg
+    c, cp = _step_inputs(cfg, x, y, q_meas, speed, steps, measured)
+    posture, p, q_prev = robot.crawl(), tick.map_params(cfg), robot.crawl()
+    max_step = safety.slew_step(robot, DT, 1.0)
+    # the separate calls, as the controller made them before crawl_step
+    ref = Cpg(c.cpg, c.feedback, x0=x, y0=y)
+    xm_ref = np.zeros(4)
+    tick.measured_x(q_meas, posture, p, JOINTS, kl, kr, xm_ref)
+    status = ref._integrate(steps, speed, xm_ref if measured else ref._none, measured) if steps else 0
+    out_ref = np.zeros(N)
+    omega = c.cpg.omega_swing * speed
+    tick.crawl_command(ref.x, ref.y, posture, p, JOINTS, omega, c.cpg.mu, al, ar, kl, kr, 0.1, 0.7,
+                       q_prev, max_step, robot.lower, robot.upper, out_ref)
+    # one call
+    xs, ys, xm, out = x.copy(), y.copy(), np.zeros(4), np.zeros(N)
+    m = np.array([omega, c.cpg.mu, al, ar, kl, kr, 0.1, 0.7])
+    got = tick.crawl_step(xs, ys, ref.mu, *ref.coupling, cp, q_meas, posture, p, JOINTS, m, q_prev,
+                          max_step, robot.lower, robot.upper, out, xm)
+    assert got == status
+    if status == 0:
+        assert xs.tobytes() == ref.x.tobytes() and ys.tobytes() == ref.y.tobytes()
+        assert out.tobytes() == out_ref.tobytes()
+    if measured:
+        assert xm.tobytes() == xm_ref.tobytes()
+
+
+PROBE = """
+import numpy as np
+from crawld.config import Config
+from crawld.core import tick
+from crawld.robots import NAO
+c = Config()
+cp = tick.cpg_params(c.cpg, c.feedback)
+cp[tick.C_STEPS], cp[tick.C_OMEGA_STANCE], cp[tick.C_OMEGA_SWING] = 1, 1.0, 1.0
+n, x = NAO.n_joints, np.full(4, 0.5)
+m = np.array([1.0, 1.0, 0.2, 0.2, 1.0, 1.0, 0.0, 1.0])
+print(tick.crawl_step(x, x.copy(), np.ones(4), np.zeros((4, 4)), np.zeros((4, 4)), cp, NAO.crawl(),
+                      NAO.crawl(), tick.map_params(c.extended), NAO.map_index, m, NAO.crawl(),
+                      np.ones(n), NAO.lower, NAO.upper, np.zeros(n), np.zeros(4)))
+"""
+
+
+def test_crawl_step_does_not_run_a_stale_cached_cpg_after_cpg_py_changes(tmp_path):
+    """numba's cache of crawl_step is keyed on tick.py alone (numba#1833): the CPG it inlines
+    must still be the one cpg.py holds now."""
+    import shutil
+    import subprocess
+    import sys
+    from .conftest import ROOT
+    shutil.copytree(f"{ROOT}/crawld", tmp_path / "crawld",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+
+    def probe():
+        r = subprocess.run([sys.executable, "-c", PROBE], cwd=tmp_path, capture_output=True,
+                           text=True, timeout=300, env={**__import__("os").environ,
+                                                        "PYTHONPATH": str(tmp_path)})
+        assert r.returncode == 0, r.stderr[-2000:]
+        return int(r.stdout.split()[-1])
+
+    assert probe() == 0  # OK, and crawl_step now cached
+    src = tmp_path / "crawld" / "core" / "cpg.py"
+    text = src.read_text()
+    tail = "            return NOT_FINITE\n    return OK\n"
+    assert tail in text
+    src.write_text(text.replace(tail, "            return NOT_FINITE\n    return NOT_FINITE\n"))
+    assert probe() == 2  # the changed integrate, not the cached one

@@ -204,6 +204,23 @@ class Cpg:
         that is not a whole number of steps is carried to the next call, so t follows the
         control clock within dt/2 at any rate. x_measured: x̂ of eq 7 from the joint sensors
         (held over the period); None uses each cell's own x."""
+        steps = self.take(period, speed)
+        if steps == 0:
+            return
+        if x_measured is None:
+            measured, xm = False, self._none
+        else:
+            measured, xm = True, x_measured
+            if xm.shape != (N_CELLS,) or xm.dtype != np.float64:
+                raise ValueError(f"x_measured: allowed: float64 array of shape ({N_CELLS},), "
+                                 f"got {xm.dtype} {xm.shape}")
+        self.check(self._integrate(steps, speed, xm, measured), speed, xm)
+
+    def take(self, period: float, speed: float) -> int:
+        """advance()'s clock: the whole RK4 steps of dt due over this period (the rest carried
+        to the next call), t moved on by them; 0 at speed 0, which holds the state still (the
+        radial and coupling terms must not move it either). crawld.core.tick.crawl_step
+        integrates what this returns."""
         if not (period >= 0.0 and math.isfinite(period)):
             raise ValueError(f"period = {period!r}: allowed: finite and >= 0")
         if not (speed >= 0.0 and math.isfinite(speed)):
@@ -213,21 +230,15 @@ class Cpg:
         steps = int(round(self._debt / dt))
         self._debt -= steps * dt
         self.t += steps * dt
-        if speed == 0.0 or steps == 0:
-            return  # speed 0 holds still: the radial and coupling terms must not move it either
-        if x_measured is None:
-            measured, xm = False, self._none
-        else:
-            measured, xm = True, x_measured
-            if xm.shape != (N_CELLS,) or xm.dtype != np.float64:
-                raise ValueError(f"x_measured: allowed: float64 array of shape ({N_CELLS},), "
-                                 f"got {xm.dtype} {xm.shape}")
-        status = self._integrate(steps, speed, xm, measured)
+        return 0 if speed == 0.0 else steps
+
+    def check(self, status: int, speed: float, xm: np.ndarray) -> None:
+        """Raise for an integrate status other than OK (the state is the kernel's to answer for)."""
         if status == BAD_MEASURED:
             raise ValueError(f"x_measured = {xm!r}: allowed: finite numbers")
         if status == NOT_FINITE:
             raise FloatingPointError(f"CPG state diverged at t = {self.t:.3f} s "
-                                     f"(cpg.dt = {dt} too large for speed {speed}?)")
+                                     f"(cpg.dt = {self.cfg.dt} too large for speed {speed}?)")
 
     def _integrate(self, steps: int, speed: float, xm: np.ndarray, measured: bool) -> int:
         c, fb = self.cfg, self.feedback

@@ -1,5 +1,6 @@
-"""The crawling tick compiled: measured x (eq 7), the extended map (Fig 4 right, eq 8), the
-`engage` blend, NAO's joint range and the slew limit, written into preallocated arrays.
+"""The crawling tick compiled: measured x (eq 7), the CPG (eq 1–7, crawld.core.cpg's kernel),
+the extended map (Fig 4 right, eq 8), the `engage` blend, the joint range and the slew limit,
+written into preallocated arrays: `crawl_step` does all of it in one call.
 
 The readable reference is crawld.core.extended (joint_targets, measured_x) and crawld.core.safety
 (limit, slew_step); tests/test_tick_kernel.py checks these kernels against them over random
@@ -17,18 +18,24 @@ one int64 array, the per-joint vectors passed as they are.
 
 numba freezes globals into its cache and does not see changes in other files (numba#1833), so
 nothing here reads a robot or crawld.config inside a kernel: joint indices (the robot's
-map_index), limits and parameters are arguments, built from them at run time (`map_params`).
+map_index), limits and parameters are arguments, built from them at run time (`map_params`,
+`cpg_params`). `crawl_step` calls crawld.core.cpg.integrate, so a cached crawl_step would
+keep a stale copy of it after cpg.py changes: cpg.py's source hash is compiled in, and a
+mismatch at import recompiles (`_fresh`).
 """
 
 from __future__ import annotations
 
+import hashlib
+import inspect
 import math
 
 import numpy as np
 from numba import njit
 
-from crawld.config import ExtendedConfig
-from crawld.core import extended
+from crawld.config import CpgConfig, ExtendedConfig, FeedbackConfig
+from crawld.core import cpg, extended
+from crawld.core.cpg import OK, integrate
 
 # Rows of a robot's map_index (L then R of each of extended.ROLES). Literals, not imported:
 # a cached kernel would not see a change made in another file (numba#1833); checked below.
@@ -42,6 +49,11 @@ assert (SHOULDER_PITCH, HIP_PITCH, ELBOW_ROLL, SHOULDER_ROLL, HIP_ROLL, KNEE_PIT
  P_SHOULDER_ROLL_PHASE, P_HIP_ROLL_PHASE, P_KNEE_LIFT_ROLL, P_KNEE_LIFT_KNEE,
  P_KNEE_LIFT_TAU) = range(11)
 PHASES = {"swing": 0.0, "x": 1.0, "y": 2.0}  # extended.roll_signal's phases, as numbers
+# Slots of the CPG's array (`cpg_params`; the first four are set each tick) and of the
+# per-tick map inputs (`crawl_step`'s m).
+C_STEPS, C_OMEGA_STANCE, C_OMEGA_SWING, C_MEASURE, C_DT, C_A, C_B, C_C, C_F, C_FAST, C_STOP, \
+    C_STOP_X = range(12)
+M_OMEGA, M_MU, M_AL, M_AR, M_K_LEFT, M_K_RIGHT, M_SWEEP, M_ENGAGE = range(8)
 
 
 def map_params(cfg: ExtendedConfig) -> np.ndarray:
@@ -55,6 +67,15 @@ def map_params(cfg: ExtendedConfig) -> np.ndarray:
     p[P_KNEE_LIFT_ROLL], p[P_KNEE_LIFT_KNEE] = cfg.knee_lift_roll, cfg.knee_lift_knee
     p[P_KNEE_LIFT_TAU] = cfg.knee_lift_tau
     return p
+
+
+def cpg_params(c: CpgConfig, fb: FeedbackConfig) -> np.ndarray:
+    """The CPG's constants as crawl_step reads them (slots C_*); C_STEPS … C_MEASURE are the
+    tick's own: RK4 steps, ω_stance and ω_swing scaled by speed, measured x̂ on or off."""
+    cp = np.zeros(12)
+    cp[C_DT], cp[C_A], cp[C_B], cp[C_C], cp[C_F] = c.dt, c.a, c.b, c.c, fb.F
+    cp[C_FAST], cp[C_STOP], cp[C_STOP_X] = fb.fast, fb.stop, fb.stop_x
+    return cp
 
 
 # np.maximum / np.minimum exactly, NaN included (a NaN target must stay NaN, so the protocol
@@ -137,6 +158,30 @@ def crawl_command(x, y, posture, p, idx, omega, mu, al, ar, k_left, k_right, swe
 
 
 @njit(cache=True)
+def crawl_step(x, y, mu, kx, ky, cp, q_meas, posture, p, idx, m, q_prev, max_step, lower, upper,
+               out, x_meas):
+    """One crawling tick in one call, what Cpg.advance, measured_x and crawl_command do in turn:
+    with cp[C_MEASURE] the cells' x̂ read back from q_meas into x_meas; the CPG (x, y in place)
+    advanced cp[C_STEPS] RK4 steps of cp[C_DT] (cpg.integrate, x̂ = x_meas if measured); then
+    the command into out. Returns cpg.integrate's status: anything but OK writes no command."""
+    measured = cp[C_MEASURE] != 0.0
+    k_left, k_right = m[M_K_LEFT], m[M_K_RIGHT]
+    if measured:
+        measured_x(q_meas, posture, p, idx, k_left, k_right, x_meas)
+    steps = int(cp[C_STEPS])
+    if steps > 0:
+        status = integrate(x, y, steps, cp[C_DT], cp[C_A], cp[C_B], cp[C_C], mu,
+                           cp[C_OMEGA_STANCE], cp[C_OMEGA_SWING], kx, ky, cp[C_F],
+                           cp[C_FAST] != 0.0, cp[C_STOP] != 0.0, cp[C_STOP_X] != 0.0, x_meas,
+                           measured)
+        if status != OK:
+            return status
+    crawl_command(x, y, posture, p, idx, m[M_OMEGA], m[M_MU], m[M_AL], m[M_AR], k_left,
+                  k_right, m[M_SWEEP], m[M_ENGAGE], q_prev, max_step, lower, upper, out)
+    return OK
+
+
+@njit(cache=True)
 def limit(q_new, q_prev, max_step, lower, upper, out):
     """safety.limit into out: q_new moved at most max_step from q_prev, then into the range."""
     for j in range(q_new.shape[0]):
@@ -144,8 +189,27 @@ def limit(q_new, q_prev, max_step, lower, upper, out):
         out[j] = _min(_max(q_prev[j] + step, lower[j]), upper[j])
 
 
+# crawl_step's copy of cpg.integrate is as fresh as this hash (see the module's docstring)
+_CPG_SOURCE = int(hashlib.sha1(inspect.getsource(cpg).encode()).hexdigest()[:15], 16)
+
+
+@njit(cache=True)
+def _compiled_with():
+    return _CPG_SOURCE
+
+
+def _fresh() -> None:
+    """Recompile the kernels that call into cpg.py if their cache predates its source."""
+    if _compiled_with() != _CPG_SOURCE:
+        for k in (_compiled_with, crawl_step):
+            k.recompile()  # drops the stale cache entries; the next call compiles afresh
+
+
+_fresh()
+
+
 def warm_up(posture: np.ndarray, p: np.ndarray, idx: np.ndarray, lower: np.ndarray,
-            upper: np.ndarray) -> None:
+            upper: np.ndarray, cp: np.ndarray) -> None:
     """Compile, or load from numba's cache, every kernel now: the first crawling tick must not
     wait seconds for it (as crawld.core.cpg.Cpg does for the CPG). Touches no state."""
     n = posture.shape[0]
@@ -154,6 +218,9 @@ def warm_up(posture: np.ndarray, p: np.ndarray, idx: np.ndarray, lower: np.ndarr
     crawl_command(x, x, posture, p, idx, 1.0, 1.0, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0, posture, out,
                   lower, upper, out)
     limit(posture, posture, out, lower, upper, out)
+    k, m = np.zeros((4, 4)), np.array([1.0, 1.0, 0.0, 0.0, 1.0, 1.0, 0.0, 1.0])  # M_*, no steps
+    crawl_step(x, x.copy(), x.copy(), k, k, np.zeros_like(cp), posture, posture, p, idx, m,
+               posture, out, lower, upper, out, x.copy())
 
 
 class Buffers:

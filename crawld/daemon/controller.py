@@ -83,8 +83,10 @@ class Controller:
         self._joints = robot.map_index
         self._out = tick.Buffers(robot.n_joints)
         self._x_meas = np.zeros(4)
+        self._cp = tick.cpg_params(cfg.cpg, cfg.feedback)  # crawl_step's CPG slots
+        self._m = np.zeros(8)  # crawl_step's per-tick map inputs (tick.M_*)
         self._slew: dict = {}  # (dt, slew_scale) → safety.slew_step
-        tick.warm_up(self.posture, self._map, self._joints, robot.lower, robot.upper)
+        tick.warm_up(self.posture, self._map, self._joints, robot.lower, robot.upper, self._cp)
 
     # --- state ---------------------------------------------------------------------------
     def _enter(self, mode: str, why: str) -> None:
@@ -338,25 +340,28 @@ class Controller:
         return False
 
     def _cpg_command(self, s: Sensor, dt: float, max_step: np.ndarray, out: np.ndarray) -> None:
-        """Crawling / paused: the CPG drives the joints, blended in by `engage`, limited into out.
-        crawld.core.tick's kernels compute what extended.measured_x, extended.joint_targets and
-        safety.limit define (tests/test_tick_kernel.py holds them to it)."""
-        cfg = self.cfg
+        """Crawling / paused: the CPG drives the joints, blended in by `engage`, limited into out,
+        in one call of crawld.core.tick.crawl_step: what extended.measured_x, Cpg.advance,
+        extended.joint_targets and safety.limit define (tests/test_tick_kernel.py holds it to
+        them)."""
+        cfg, cpg, speed = self.cfg, self.cpg, self.speed
         if (self.mode == "crawling" and self.grip.update(float(s.imu_angle[1]), self.cycle.new)
                 and not self.knee_lift):
             self._set_knee_lift(True)
         al, ar, (k_left, k_right), sweep = self._steer(dt)
-        if self.speed > 0:
-            x_meas = None
-            if cfg.feedback.measured:
-                x_meas = self._x_meas
-                tick.measured_x(s.q, self.posture, self._map, self._joints, k_left, k_right,
-                                x_meas)
-            self.cpg.advance(dt, self.speed, x_meas)
-        tick.crawl_command(self.cpg.x, self.cpg.y, self.posture, self._map, self._joints,
-                           cfg.cpg.omega_swing * max(self.speed, 1e-3), cfg.cpg.mu, al, ar,
-                           k_left, k_right, sweep, self.engage, self.q_cmd, max_step,
-                           self.robot.lower, self.robot.upper, out)
+        cp, m = self._cp, self._m
+        run = speed > 0
+        cp[tick.C_STEPS] = cpg.take(dt, speed) if run else 0
+        cp[tick.C_OMEGA_STANCE] = speed * cfg.cpg.omega_stance  # eq 6, both ω scaled by speed
+        cp[tick.C_OMEGA_SWING] = speed * cfg.cpg.omega_swing
+        cp[tick.C_MEASURE] = run and cfg.feedback.measured
+        m[:] = (cfg.cpg.omega_swing * max(speed, 1e-3), cfg.cpg.mu, al, ar, k_left, k_right,
+                sweep, self.engage)
+        kx, ky = cpg.coupling
+        cpg.check(tick.crawl_step(cpg.x, cpg.y, cpg.mu, kx, ky, cp, s.q, self.posture,
+                                  self._map, self._joints, m, self.q_cmd, max_step,
+                                  self.robot.lower, self.robot.upper, out, self._x_meas),
+                  speed, self._x_meas)
 
     def _set_knee_lift(self, on: bool) -> None:
         """Switch the knee lift (crawld.core.grip) in, with the thigh posture it needs, or out."""
