@@ -8,7 +8,7 @@ import pytest
 
 from crawld.daemon.loop import MAX_TICK_PERIODS, ExternalTicker, LoopStats, Ticker, robot_dt
 
-SUMMARY_KEYS = {"rate_hz", "ticks", "overruns", "jitter_us", "compute_us"}
+SUMMARY_KEYS = {"rate_hz", "ticks", "overruns", "jitter_us", "compute_us", "parts_us"}
 PCT_KEYS = {"p50", "p99", "max"}
 
 
@@ -86,7 +86,19 @@ def test_stats_rings_keep_a_fixed_window_while_max_covers_the_whole_run():
 def test_empty_stats_report_none_rather_than_a_fake_zero():
     s = LoopStats(100.0).summary()
     assert s["jitter_us"] == {"p50": None, "p99": None, "max": None}
-    assert s["ticks"] == 0
+    assert s["ticks"] == 0 and s["parts_us"] is None
+
+
+def test_tick_parts_report_each_part_over_a_fixed_window():
+    from crawld.daemon.loop import PARTS, PARTS_CAPACITY
+    st = LoopStats(100.0)
+    st.record_parts(9_000_000, 9_000_000, 9_000_000, 9_000_000)  # leaves the window below
+    for k in range(PARTS_CAPACITY):
+        st.record_parts(40_000, 5_000 + k % 2, 30_000, 1_000)
+    p = st.summary()["parts_us"]
+    assert list(p) == list(PARTS) == ["update", "encode", "publish", "after"]
+    assert p["update"] == {"p50": 40.0, "p99": 40.0} and p["publish"]["p99"] == 30.0
+    assert p["encode"]["p50"] == 5.0 and p["after"]["p99"] == 1.0
 
 
 def test_compute_marks_record_the_time_between_them():

@@ -46,6 +46,13 @@ def minimise_timer_slack() -> bool:
         return False
 
 
+# Where a tick's compute goes (Daemon.tick): Controller.update, encoding the command, the zenoh
+# put, and what runs after it (test hooks, telemetry's record). A shorter ring: it is read by
+# status queries off the loop thread, under the GIL.
+PARTS = ("update", "encode", "publish", "after")
+PARTS_CAPACITY = 4096
+
+
 class LoopStats:
     """Wake-up jitter and compute time in fixed rings of `capacity` samples (percentiles over
     the last `capacity` ticks, max over the whole run). Recording never allocates."""
@@ -58,6 +65,8 @@ class LoopStats:
         # fills, a page fault in the loop every 512 ticks for 11 minutes at 100 Hz
         self._jitter = np.full(capacity, 0, np.int64)
         self._compute = np.full(capacity, 0, np.int64)
+        self._parts = np.full((PARTS_CAPACITY, len(PARTS)), 0, np.int64)
+        self._np = 0
         self._cap = capacity
         self._nj = 0
         self._nc = 0
@@ -76,6 +85,20 @@ class LoopStats:
         if ns > self._max_c:
             self._max_c = ns
 
+    def record_parts(self, update_ns: int, encode_ns: int, publish_ns: int, after_ns: int) -> None:
+        row = self._parts[self._np % PARTS_CAPACITY]
+        row[0], row[1], row[2], row[3] = update_ns, encode_ns, publish_ns, after_ns
+        self._np += 1
+
+    def _parts_us(self) -> dict | None:
+        """p50/p99 µs of each part over the last PARTS_CAPACITY ticks (None: none recorded)."""
+        if self._np == 0:
+            return None
+        ring = self._parts[: min(self._np, PARTS_CAPACITY)]
+        p = np.percentile(ring, [50, 99], axis=0) / 1e3
+        return {k: {"p50": round(float(p[0, i]), 2), "p99": round(float(p[1, i]), 2)}
+                for i, k in enumerate(PARTS)}
+
     @staticmethod
     def _us(ring: np.ndarray, n: int, cap: int, peak: int) -> dict:
         """p50/p99/max in µs; None when nothing was recorded (lockstep records no jitter)."""
@@ -92,6 +115,7 @@ class LoopStats:
             "overruns": self.overruns,
             "jitter_us": self._us(self._jitter, self._nj, self._cap, self._max_j),
             "compute_us": self._us(self._compute, self._nc, self._cap, self._max_c),
+            "parts_us": self._parts_us(),
         }
 
 

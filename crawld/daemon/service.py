@@ -232,13 +232,19 @@ class Daemon:
                 # else the same sample again (a tick ahead of the bridge): the same targets
                 q, stiff = self._last
                 self._note_mode()
+            t1 = time.perf_counter_ns()
             self.cmd_seq += 1
-            self._pub.put(protocol.encode_command(protocol.Command(
-                seq=self.cmd_seq, stamp_ns=time.monotonic_ns(), ack=s.seq, q=q, stiffness=stiff)))
+            buf = protocol.encode_command(protocol.Command(
+                seq=self.cmd_seq, stamp_ns=time.monotonic_ns(), ack=s.seq, q=q, stiffness=stiff))
+            t2 = time.perf_counter_ns()
+            self._pub.put(buf)
+            t3 = time.perf_counter_ns()
             for hook in self.on_tick:
                 hook(self, s, q, stiff)
             if self.telemetry is not None:
                 self._log_telemetry(s, q)
+            t4 = time.perf_counter_ns()
+            self.ticker.stats.record_parts(t1 - t0, t2 - t1, t3 - t2, t4 - t3)
         self._compute_ns = time.perf_counter_ns() - t0
         self.ticker.compute(self._compute_ns)
         self.notifier.watchdog_tick(time.monotonic_ns())
