@@ -9,6 +9,7 @@ import errno
 import gc
 import os
 import sys
+import threading
 
 _MCL_CURRENT = 1
 _MCL_FUTURE = 2
@@ -57,12 +58,37 @@ def _mlockall() -> str:
     return "mlockall granted (on fault)"
 
 
+def _helpers_fifo(priority: int) -> str:
+    """Every other thread of the process (zenoh's, Rerun's, ours) to SCHED_FIFO `priority`;
+    threads they start later inherit it."""
+    me, moved, refused = threading.get_native_id(), 0, ""
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        return "helpers SCHED_OTHER (no /proc/self/task)"
+    for tid in tids:
+        if tid == me:
+            continue
+        try:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+            moved += 1
+        except ProcessLookupError:
+            continue  # ended meanwhile
+        except OSError as e:
+            refused = _why(e)
+    if refused:
+        return f"helpers SCHED_FIFO {priority} refused ({refused}, {moved} moved)"
+    return f"{moved} helper threads SCHED_FIFO {priority}"
+
+
 def realtime_setup(loop_cfg) -> str:
     """Apply `loop_cfg` (a config.LoopConfig) to the calling thread/process; call it from the
     loop thread. Returns one line, e.g. "realtime: SCHED_FIFO 50 granted, cpu 1 pinned,
     mlockall refused (ENOMEM), gc frozen in the loop"."""
     parts = []
     parts.append(_fifo(loop_cfg.rt_priority) if loop_cfg.rt_priority > 0 else "SCHED_OTHER (rt_priority 0)")
+    if loop_cfg.helper_rt_priority > 0:
+        parts.append(_helpers_fifo(loop_cfg.helper_rt_priority))
     if loop_cfg.cpu >= 0:
         parts.append(_pin(loop_cfg.cpu))
     if loop_cfg.mlockall:
@@ -75,12 +101,16 @@ def realtime_setup(loop_cfg) -> str:
     return "realtime: " + ", ".join(parts)
 
 
-def leave_realtime() -> None:
-    """Back to SCHED_OTHER and all CPUs for the calling thread. Threads inherit the policy and
-    affinity of the thread that starts them, so a helper thread started by the loop thread
-    after realtime_setup calls this first (lowering one's own policy is always allowed)."""
+def leave_realtime(helper_priority: int = 0) -> None:
+    """Back to SCHED_OTHER (or the helpers' SCHED_FIFO helper_priority, loop.helper_rt_priority)
+    and all CPUs for the calling thread. Threads inherit the policy and affinity of the thread
+    that starts them, so a helper thread started by the loop thread after realtime_setup calls
+    this first (lowering one's own priority is always allowed)."""
     try:
-        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        if helper_priority > 0:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(helper_priority))
+        else:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
         os.sched_setaffinity(0, range(os.cpu_count() or 1))
     except (OSError, AttributeError):
         pass

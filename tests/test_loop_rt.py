@@ -98,6 +98,47 @@ def test_mlockall_locks_pages_as_touched_and_does_not_make_every_mapping_residen
     assert out["after"] < out["before"] + 50, out
 
 
+HELPERS_CHILD = """
+import json, os, threading
+from crawld.config import LoopConfig
+from crawld.rt import leave_realtime, realtime_setup
+started, done = threading.Event(), threading.Event()
+tid = {}
+def idle():
+    tid["before"] = threading.get_native_id()
+    started.set()
+    done.wait()
+t = threading.Thread(target=idle); t.start(); started.wait()
+line = realtime_setup(LoopConfig(rt_priority=10, helper_rt_priority=5))
+before = (os.sched_getscheduler(tid["before"]), os.sched_getparam(tid["before"]).sched_priority)
+after = {}
+def later():  # started by the loop thread afterwards: inherits FIFO 10, steps down to 5
+    leave_realtime(5)
+    after["policy"] = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+u = threading.Thread(target=later); u.start(); u.join(); done.set(); t.join()
+print(json.dumps({"line": line, "existing": before, "started_later": after["policy"],
+                  "loop": [os.sched_getscheduler(0), os.sched_getparam(0).sched_priority]}))
+"""
+
+
+def test_helper_threads_run_fifo_below_the_loop_so_a_gil_holder_is_not_preempted():
+    r = subprocess.run([sys.executable, "-c", HELPERS_CHILD], cwd=ROOT, capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    if "refused" in out["line"]:
+        pytest.skip(f"real-time scheduling not granted here: {out['line']}")
+    assert "helper threads SCHED_FIFO 5" in out["line"]
+    assert out["loop"] == [os.SCHED_FIFO, 10]
+    assert out["existing"] == [os.SCHED_FIFO, 5] and out["started_later"] == [os.SCHED_FIFO, 5]
+
+
+@pytest.mark.parametrize("helper", [10, 40])
+def test_helpers_at_or_above_the_loop_are_refused_naming_the_field(helper):
+    with pytest.raises(ValueError, match=r"helper_rt_priority = %d: allowed: 0, or 1 … rt_priority − 1 = 9" % helper):
+        LoopConfig(rt_priority=10, helper_rt_priority=helper)
+
+
 def test_nothing_configured_changes_nothing_and_says_so():
     line = realtime_setup(LoopConfig(rt_priority=0, cpu=-1, mlockall=False, gc_freeze=False,
                                      gil_switch_us=5000))

@@ -201,11 +201,23 @@ class LoopConfig(_Section):
     # Asked for by default and used when the OS allows it: under load, SCHED_OTHER wakes the
     # loop milliseconds late (p99 3 ms here), SCHED_FIFO keeps it within the spin.
     rt_priority: int = Field(10, ge=0, le=99, description="SCHED_FIFO priority, 0 = don't ask")
+    # The loop needs the GIL; a helper thread (zenoh's callbacks, state, telemetry) holding it
+    # and preempted by another process stalls the loop however high its priority. At SCHED_FIFO
+    # below the loop, a GIL holder is preempted only by real-time threads above it.
+    helper_rt_priority: int = Field(0, ge=0, le=98, description=(
+        "SCHED_FIFO priority of the process's other threads, below rt_priority; 0 = SCHED_OTHER"))
     cpu: int = Field(-1, ge=-1, le=1023, description="pin the loop to this CPU, -1 = no")
     mlockall: bool = False
     gc_freeze: bool = Field(True, description="freeze and disable the GC inside the loop")
     gil_switch_us: float = Field(200.0, ge=50, le=5000, description=(
         "Python thread switch interval: how long the loop may wait for the GIL (default 5 ms)"))
+
+    @model_validator(mode="after")
+    def _helpers_below_the_loop(self):
+        if self.helper_rt_priority and not self.helper_rt_priority < self.rt_priority:
+            raise ValueError(f"helper_rt_priority = {self.helper_rt_priority}: allowed: 0, or "
+                             f"1 … rt_priority − 1 = {self.rt_priority - 1}")
+        return self
 
 
 class DaemonConfig(_Section):

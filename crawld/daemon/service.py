@@ -173,7 +173,8 @@ class Daemon:
     def _state_loop(self) -> None:
         from crawld.rt import leave_realtime
 
-        leave_realtime()  # started by the loop thread: do not inherit its SCHED_FIFO / CPU
+        # started by the loop thread: not its SCHED_FIFO or CPU, the helpers' policy instead
+        leave_realtime(self.cfg.loop.helper_rt_priority)
         period = 1.0 / self.cfg.daemon.state_hz
         deadline = time.monotonic()
         # on deadlines, not a full period after each publish (that ran at 18.7-19.1 of 20 Hz);
