@@ -215,8 +215,9 @@ class LoopConfig(_Section):
     @model_validator(mode="after")
     def _helpers_below_the_loop(self):
         if self.helper_rt_priority and not self.helper_rt_priority < self.rt_priority:
-            raise ValueError(f"helper_rt_priority = {self.helper_rt_priority}: allowed: 0, or "
-                             f"1 … rt_priority − 1 = {self.rt_priority - 1}")
+            top = (f"1 … rt_priority − 1 = {self.rt_priority - 1}" if self.rt_priority > 1
+                   else f"nothing else while rt_priority = {self.rt_priority}")
+            raise ValueError(f"helper_rt_priority = {self.helper_rt_priority}: allowed: 0, or {top}")
         return self
 
 
