@@ -157,3 +157,34 @@ def test_robot_dt_counts_whole_periods_of_robot_time_and_caps_a_stall():
     assert robot_dt(5.0, 5.0301, p) == pytest.approx(3 * p)  # two ticks missed
     assert robot_dt(5.0, 9.0, p) == pytest.approx(MAX_TICK_PERIODS * p)  # a stall
     assert robot_dt(5.0, 0.01, p) == p  # the robot side restarted
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 7, 100, 101, 4096, 65536])
+def test_ring_percentiles_are_numpys_linear_percentiles_exactly(n):
+    from crawld.daemon.percentiles import p50_p99
+    rng = np.random.default_rng(n)
+    for values in (rng.integers(0, 10**7, n), rng.integers(0, 5, n),  # many ties
+                   np.sort(rng.integers(-10**6, 10**6, n))[::-1].copy()):  # reversed order
+        ring = values.astype(np.int64)
+        keep = ring.copy()
+        got = p50_p99(ring, n, np.zeros(n, np.int64))
+        assert got == tuple(float(v) for v in np.percentile(ring, [50, 99]))
+        assert ring.tobytes() == keep.tobytes()  # the ring itself is not reordered
+
+
+def test_summary_percentiles_cover_only_the_filled_part_of_the_ring():
+    st = LoopStats(100.0, capacity=1024)
+    for ns in (5_000, 1_000, 3_000):
+        st.record_compute(ns)
+    assert st.summary()["compute_us"] == {"p50": 3.0, "p99": 4.96, "max": 5.0}
+
+
+def test_status_may_reuse_percentiles_a_second_old_but_counts_and_maxima_are_live():
+    st = LoopStats(100.0)
+    st.record_compute(4_000)
+    assert st.summary(max_age_s=60)["compute_us"] == {"p50": 4.0, "p99": 4.0, "max": 4.0}
+    st.record_compute(9_000)
+    st.ticks = 2
+    again = st.summary(max_age_s=60)
+    assert again["compute_us"] == {"p50": 4.0, "p99": 4.0, "max": 9.0} and again["ticks"] == 2
+    assert st.summary()["compute_us"]["p50"] == 6.5  # max_age_s 0 (the default): fresh

@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import ctypes
 import math
+import threading
 import time
 
 import numpy as np
+
+from crawld.daemon.percentiles import p50_p99
 
 _CLOCK_MONOTONIC = 1  # Linux <time.h>; time.monotonic_ns reads the same clock
 _TIMER_ABSTIME = 1
@@ -65,8 +68,13 @@ class LoopStats:
         # fills, a page fault in the loop every 512 ticks for 11 minutes at 100 Hz
         self._jitter = np.full(capacity, 0, np.int64)
         self._compute = np.full(capacity, 0, np.int64)
-        self._parts = np.full((PARTS_CAPACITY, len(PARTS)), 0, np.int64)
+        self._parts = np.full((len(PARTS), PARTS_CAPACITY), 0, np.int64)  # a row per part
         self._np = 0
+        # the percentiles' work space; status queries and the state thread may ask at once
+        self._scratch = np.full(max(capacity, PARTS_CAPACITY), 0, np.int64)
+        self._summing = threading.Lock()
+        self._pct, self._pct_at = None, 0.0  # the last percentiles and when they were taken
+        p50_p99(self._jitter, 1, self._scratch)  # load the kernel now, not in the loop's life
         self._cap = capacity
         self._nj = 0
         self._nc = 0
@@ -86,37 +94,50 @@ class LoopStats:
             self._max_c = ns
 
     def record_parts(self, update_ns: int, encode_ns: int, publish_ns: int, after_ns: int) -> None:
-        row = self._parts[self._np % PARTS_CAPACITY]
-        row[0], row[1], row[2], row[3] = update_ns, encode_ns, publish_ns, after_ns
+        k, p = self._np % PARTS_CAPACITY, self._parts
+        p[0, k], p[1, k], p[2, k], p[3, k] = update_ns, encode_ns, publish_ns, after_ns
         self._np += 1
 
     def _parts_us(self) -> dict | None:
         """p50/p99 µs of each part over the last PARTS_CAPACITY ticks (None: none recorded)."""
         if self._np == 0:
             return None
-        ring = self._parts[: min(self._np, PARTS_CAPACITY)]
-        p = np.percentile(ring, [50, 99], axis=0) / 1e3
-        return {k: {"p50": round(float(p[0, i]), 2), "p99": round(float(p[1, i]), 2)}
-                for i, k in enumerate(PARTS)}
+        n, out = min(self._np, PARTS_CAPACITY), {}
+        for i, k in enumerate(PARTS):
+            p50, p99 = p50_p99(self._parts[i], n, self._scratch)
+            out[k] = {"p50": round(p50 / 1e3, 2), "p99": round(p99 / 1e3, 2)}
+        return out
 
-    @staticmethod
-    def _us(ring: np.ndarray, n: int, cap: int, peak: int) -> dict:
-        """p50/p99/max in µs; None when nothing was recorded (lockstep records no jitter)."""
+    def _us(self, ring: np.ndarray, n: int) -> dict:
+        """p50/p99 in µs over the filled part of the ring; None when nothing was recorded
+        (lockstep records no jitter). Off the loop thread, without the GIL (daemon.percentiles)."""
         if n == 0:
-            return {"p50": None, "p99": None, "max": None}
-        p50, p99 = (float(v) for v in np.percentile(ring[: min(n, cap)], [50, 99]))
-        return {"p50": round(p50 / 1e3, 2), "p99": round(p99 / 1e3, 2), "max": round(peak / 1e3, 2)}
+            return {"p50": None, "p99": None}
+        p50, p99 = p50_p99(ring, min(n, self._cap), self._scratch)
+        return {"p50": round(p50 / 1e3, 2), "p99": round(p99 / 1e3, 2)}
 
-    def summary(self) -> dict:
-        """The `loop` object of DESIGN.md's sim summary and status."""
+    def summary(self, max_age_s: float = 0.0) -> dict:
+        """The `loop` object of DESIGN.md's sim summary and status. max_age_s: percentiles up
+        to that old may be reused (the 20 Hz state message); counts and maxima are always live."""
+        with self._summing:
+            now = time.monotonic()
+            if self._pct is None or now - self._pct_at > max_age_s:
+                self._pct_at, self._pct = now, (
+                    self._us(self._jitter, self._nj), self._us(self._compute, self._nc),
+                    self._parts_us())
+            jitter, compute, parts = self._pct
         return {
             "rate_hz": self.rate_hz,
             "ticks": self.ticks,
             "overruns": self.overruns,
-            "jitter_us": self._us(self._jitter, self._nj, self._cap, self._max_j),
-            "compute_us": self._us(self._compute, self._nc, self._cap, self._max_c),
-            "parts_us": self._parts_us(),
+            "jitter_us": {**jitter, "max": self._max_us(self._nj, self._max_j)},
+            "compute_us": {**compute, "max": self._max_us(self._nc, self._max_c)},
+            "parts_us": parts,
         }
+
+    @staticmethod
+    def _max_us(n: int, peak: int) -> float | None:
+        return None if n == 0 else round(peak / 1e3, 2)
 
 
 class _Ticks:
@@ -147,8 +168,8 @@ class _Ticks:
     def compute(self, ns: int) -> None:
         self.stats.record_compute(ns)
 
-    def summary(self) -> dict:
-        return self.stats.summary()
+    def summary(self, max_age_s: float = 0.0) -> dict:
+        return self.stats.summary(max_age_s)
 
 
 class Ticker(_Ticks):

@@ -31,6 +31,9 @@ log = logging.getLogger("crawld.daemon")
 
 CMD_FIELDS = ("speed", "turn", "gait", "mode", "vel")
 LOCKSTEP_TIMEOUT_S = 2.0
+# status and the 20 Hz state message reuse the loop's percentiles up to this old: each costs
+# ≈ 3.6 ms of CPU over the 65 536-tick rings (counts and maxima stay live)
+STATUS_PCT_AGE_S = 1.0
 
 
 def daemon_keys(robot: str) -> dict[str, str]:
@@ -152,7 +155,7 @@ class Daemon:
             "bridge": {"connected": connected, "age_ms": None if age is None else round(age, 1),
                        "alive": self._bridge_alive, "samples": self.samples,
                        "sensors_refused": self.sensors_refused},
-            "loop": self.ticker.summary(),
+            "loop": self.ticker.summary(STATUS_PCT_AGE_S),
             "sensors": self._sensor_view(),
             "telemetry_drops": getattr(self.telemetry, "drops", 0),
         }
