@@ -85,13 +85,19 @@ print(json.dumps({"line": line, "before": before, "after": status("VmRSS:"),
 """
 
 
-def test_mlockall_locks_pages_as_touched_and_does_not_make_every_mapping_resident():
-    r = subprocess.run([sys.executable, "-c", LOCK_CHILD], cwd=ROOT, capture_output=True,
+def _granted(script: str) -> dict:
+    """Run a child script printing JSON with its realtime_setup line; skip if refused here."""
+    r = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True,
                        text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout.strip().splitlines()[-1])
     if "refused" in out["line"]:
-        pytest.skip(f"mlockall not granted here: {out['line']}")
+        pytest.skip(f"not granted here: {out['line']}")
+    return out
+
+
+def test_mlockall_locks_pages_as_touched_and_does_not_make_every_mapping_resident():
+    out = _granted(LOCK_CHILD)
     assert "mlockall granted (on fault)" in out["line"]
     # a plain mlockall makes all mapped memory resident (here ≈ 250 MB more)
     assert out["mapped"] > out["before"] + 200, out
@@ -122,12 +128,7 @@ print(json.dumps({"line": line, "existing": before, "started_later": after["poli
 
 
 def test_helper_threads_run_fifo_below_the_loop_so_a_gil_holder_is_not_preempted():
-    r = subprocess.run([sys.executable, "-c", HELPERS_CHILD], cwd=ROOT, capture_output=True,
-                       text=True, timeout=60)
-    assert r.returncode == 0, r.stderr
-    out = json.loads(r.stdout.strip().splitlines()[-1])
-    if "refused" in out["line"]:
-        pytest.skip(f"real-time scheduling not granted here: {out['line']}")
+    out = _granted(HELPERS_CHILD)
     assert "helper threads SCHED_FIFO 5" in out["line"]
     assert out["loop"] == [os.SCHED_FIFO, 10]
     assert out["existing"] == [os.SCHED_FIFO, 5] and out["started_later"] == [os.SCHED_FIFO, 5]
