@@ -81,13 +81,19 @@ def _helpers_fifo(priority: int) -> str:
     return f"{moved} helper threads SCHED_FIFO {priority}"
 
 
+def helper_priority(loop_cfg) -> int:
+    """The helper threads' SCHED_FIFO priority, 0 for SCHED_OTHER: never real-time while the
+    loop itself is not (rt_priority 0), which would put them above it."""
+    return loop_cfg.helper_rt_priority if loop_cfg.rt_priority > 0 else 0
+
+
 def realtime_setup(loop_cfg) -> str:
     """Apply `loop_cfg` (a config.LoopConfig) to the calling thread/process; call it from the
     loop thread. Returns one line, e.g. "realtime: SCHED_FIFO 50 granted, cpu 1 pinned,
     mlockall refused (ENOMEM), gc frozen in the loop"."""
     parts = []
     parts.append(_fifo(loop_cfg.rt_priority) if loop_cfg.rt_priority > 0 else "SCHED_OTHER (rt_priority 0)")
-    if loop_cfg.helper_rt_priority > 0:
+    if helper_priority(loop_cfg) > 0:
         parts.append(_helpers_fifo(loop_cfg.helper_rt_priority))
     if loop_cfg.cpu >= 0:
         parts.append(_pin(loop_cfg.cpu))

@@ -70,18 +70,18 @@ def test_granted_fifo_and_pinning_apply_to_the_calling_thread_and_helpers_can_le
 
 
 LOCK_CHILD = """
-import json, sys
-import numba, zenoh  # the daemon's big libraries: mapped, mostly never touched
+import json, mmap
 from crawld.config import LoopConfig
 from crawld.rt import realtime_setup
 def status(key):
     for line in open("/proc/self/status"):
         if line.startswith(key):
             return int(line.split()[1]) / 1024
+# mapped and never touched, as most of a library or a thread's malloc arena is
+untouched = mmap.mmap(-1, 256 << 20)
 before = status("VmRSS:")
 line = realtime_setup(LoopConfig(rt_priority=0, mlockall=True))
-print(json.dumps({"line": line, "before": before, "after": status("VmRSS:"),
-                  "mapped": status("VmSize:")}))
+print(json.dumps({"line": line, "before": before, "after": status("VmRSS:")}))
 """
 
 
@@ -99,8 +99,7 @@ def _granted(script: str) -> dict:
 def test_mlockall_locks_pages_as_touched_and_does_not_make_every_mapping_resident():
     out = _granted(LOCK_CHILD)
     assert "mlockall granted (on fault)" in out["line"]
-    # a plain mlockall makes all mapped memory resident (here ≈ 250 MB more)
-    assert out["mapped"] > out["before"] + 200, out
+    # a plain mlockall would make the 256 MB mapping resident at once
     assert out["after"] < out["before"] + 50, out
 
 
@@ -138,6 +137,15 @@ def test_helper_threads_run_fifo_below_the_loop_so_a_gil_holder_is_not_preempted
 def test_helpers_at_or_above_the_loop_are_refused_naming_the_field(helper):
     with pytest.raises(ValueError, match=r"helper_rt_priority = %d: allowed: 0, or 1 … rt_priority − 1 = 9" % helper):
         LoopConfig(rt_priority=10, helper_rt_priority=helper)
+
+
+def test_a_loop_that_is_not_real_time_keeps_its_helpers_sched_other_too():
+    # the deployed config's helpers with `--set loop.rt_priority=0` (as tests and users do)
+    from crawld.rt import helper_priority
+    cfg = LoopConfig(rt_priority=0, helper_rt_priority=30, mlockall=False, gc_freeze=False)
+    assert helper_priority(cfg) == 0
+    assert "helper" not in realtime_setup(cfg)
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER
 
 
 def test_nothing_configured_changes_nothing_and_says_so():

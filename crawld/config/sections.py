@@ -205,7 +205,8 @@ class LoopConfig(_Section):
     # and preempted by another process stalls the loop however high its priority. At SCHED_FIFO
     # below the loop, a GIL holder is preempted only by real-time threads above it.
     helper_rt_priority: int = Field(0, ge=0, le=98, description=(
-        "SCHED_FIFO priority of the process's other threads, below rt_priority; 0 = SCHED_OTHER"))
+        "SCHED_FIFO priority of the process's other threads, below rt_priority; 0 = SCHED_OTHER "
+        "(as with rt_priority 0)"))
     cpu: int = Field(-1, ge=-1, le=1023, description="pin the loop to this CPU, -1 = no")
     mlockall: bool = False
     gc_freeze: bool = Field(True, description="freeze and disable the GC inside the loop")
@@ -214,9 +215,10 @@ class LoopConfig(_Section):
 
     @model_validator(mode="after")
     def _helpers_below_the_loop(self):
-        if self.helper_rt_priority and not self.helper_rt_priority < self.rt_priority:
+        # (with rt_priority 0 the loop is not real-time and the helpers stay SCHED_OTHER too)
+        if self.rt_priority > 0 and self.helper_rt_priority >= self.rt_priority:
             top = (f"1 … rt_priority − 1 = {self.rt_priority - 1}" if self.rt_priority > 1
-                   else f"nothing else while rt_priority = {self.rt_priority}")
+                   else "nothing else while rt_priority = 1")
             raise ValueError(f"helper_rt_priority = {self.helper_rt_priority}: allowed: 0, or {top}")
         return self
 

@@ -174,10 +174,10 @@ class Daemon:
         reply_json(query, self.status(), key=self.keys["status"])
 
     def _state_loop(self) -> None:
-        from crawld.rt import leave_realtime
+        from crawld.rt import helper_priority, leave_realtime
 
         # started by the loop thread: not its SCHED_FIFO or CPU, the helpers' policy instead
-        leave_realtime(self.cfg.loop.helper_rt_priority)
+        leave_realtime(helper_priority(self.cfg.loop))
         period = 1.0 / self.cfg.daemon.state_hz
         deadline = time.monotonic()
         # on deadlines, not a full period after each publish (that ran at 18.7-19.1 of 20 Hz);
