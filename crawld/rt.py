@@ -93,8 +93,9 @@ def realtime_setup(loop_cfg) -> str:
     mlockall refused (ENOMEM), gc frozen in the loop"."""
     parts = []
     parts.append(_fifo(loop_cfg.rt_priority) if loop_cfg.rt_priority > 0 else "SCHED_OTHER (rt_priority 0)")
-    if helper_priority(loop_cfg) > 0:
-        parts.append(_helpers_fifo(loop_cfg.helper_rt_priority))
+    if helper_priority(loop_cfg) > 0:  # only below a loop that got its own (never above it)
+        parts.append(_helpers_fifo(loop_cfg.helper_rt_priority) if parts[-1].endswith("granted")
+                     else "helpers SCHED_OTHER (the loop is not SCHED_FIFO)")
     if loop_cfg.cpu >= 0:
         parts.append(_pin(loop_cfg.cpu))
     if loop_cfg.mlockall:
@@ -113,7 +114,8 @@ def leave_realtime(helper_priority: int = 0) -> None:
     that starts them, so a helper thread started by the loop thread after realtime_setup calls
     this first (lowering one's own priority is always allowed)."""
     try:
-        if helper_priority > 0:
+        # (FIFO only if inherited from a FIFO loop: never above a loop that was refused it)
+        if helper_priority > 0 and os.sched_getscheduler(0) == os.SCHED_FIFO:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(helper_priority))
         else:
             os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))

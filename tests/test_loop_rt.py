@@ -139,6 +139,12 @@ def test_helpers_at_or_above_the_loop_are_refused_naming_the_field(helper):
         LoopConfig(rt_priority=10, helper_rt_priority=helper)
 
 
+def test_helpers_stay_sched_other_when_the_loop_itself_is_refused_fifo():
+    out = _child({"rt_priority": 10, "helper_rt_priority": 5}, "unprivileged")
+    assert "SCHED_FIFO 10 refused" in out["line"]
+    assert "helpers SCHED_OTHER (the loop is not SCHED_FIFO)" in out["line"]
+
+
 def test_a_loop_that_is_not_real_time_keeps_its_helpers_sched_other_too():
     # the deployed config's helpers with `--set loop.rt_priority=0` (as tests and users do)
     from crawld.rt import helper_priority
