@@ -94,7 +94,8 @@ def realtime_setup(loop_cfg) -> str:
     parts = []
     parts.append(_fifo(loop_cfg.rt_priority) if loop_cfg.rt_priority > 0 else "SCHED_OTHER (rt_priority 0)")
     if helper_priority(loop_cfg) > 0:  # only below a loop that got its own (never above it)
-        parts.append(_helpers_fifo(loop_cfg.helper_rt_priority) if parts[-1].endswith("granted")
+        fifo = os.sched_getscheduler(0) == os.SCHED_FIFO
+        parts.append(_helpers_fifo(loop_cfg.helper_rt_priority) if fifo
                      else "helpers SCHED_OTHER (the loop is not SCHED_FIFO)")
     if loop_cfg.cpu >= 0:
         parts.append(_pin(loop_cfg.cpu))

@@ -50,8 +50,8 @@ def minimise_timer_slack() -> bool:
 
 
 # Where a tick's compute goes (Daemon.tick): Controller.update, encoding the command, the zenoh
-# put, and what runs after it (test hooks, telemetry's record). A shorter ring: it is read by
-# status queries off the loop thread, under the GIL.
+# put, and what runs after it (test hooks, telemetry's record). A shorter ring: four of them
+# are read per status.
 PARTS = ("update", "encode", "publish", "after")
 PARTS_CAPACITY = 4096
 
