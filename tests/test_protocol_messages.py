@@ -13,6 +13,7 @@ from crawld.robots import NAO
 from .conftest import wait_for
 
 N_JOINTS = NAO.n_joints
+WRITER = protocol.CommandWriter(N_JOINTS)  # one buffer for every example, as the daemon has
 
 
 def sensor(seq=7, **kw) -> protocol.Sensor:
@@ -49,16 +50,54 @@ def test_sensor_round_trip_keeps_every_field_to_float32_precision():
        st.lists(st.floats(width=64), min_size=2 * N_JOINTS, max_size=2 * N_JOINTS),
        st.one_of(st.none(), st.floats(0.0, 1.0)))
 def test_command_bytes_are_the_documented_layout_field_by_field(seq, stamp, ack, values, limit):
-    """encode_command copies the joints as one float32 block: the bytes of packing each field."""
+    """encode_command copies the joints as one float32 block, and CommandWriter (the daemon's)
+    casts them into its preallocated buffer: both are the bytes of packing each field."""
     c = command(seq=seq, stamp_ns=stamp, ack=ack, q=np.array(values[:N_JOINTS]),
                 stiffness=np.array(values[N_JOINTS:]), speed_limit=limit)
     flags = protocol.FLAG_SPEED_LIMIT if limit is not None else 0
     with np.errstate(over="ignore"):  # beyond float32: inf on the wire, as before
         f32 = [float(v) for v in np.array(values).astype("<f4")]
         got = protocol.encode_command(c)
+        written = WRITER.encode(seq, stamp, ack, c.q, c.stiffness, limit)
     layout = protocol.HEADER.pack(b"CRW", 1, protocol.KIND_COMMAND, flags, N_JOINTS, seq, stamp) + (
         struct.pack("<Q" + "f" * 2 * N_JOINTS + "f", ack, *f32, 1.0 if limit is None else limit))
     assert got == layout
+    assert written == layout and isinstance(written, bytes)  # a copy: the next encode reuses the buffer
+
+
+def test_command_writer_refuses_another_joint_count():
+    with pytest.raises(ValueError, match="25 / 26 joints, writer for 26"):
+        WRITER.encode(1, 2, 3, np.zeros(25), np.zeros(26))
+
+
+F32 = st.floats(width=32, allow_nan=False, allow_infinity=False)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(0, 2**64 - 1), st.integers(-2**63, 2**63 - 1), st.floats(allow_nan=False,
+       allow_infinity=False), st.integers(0, 2**64 - 1),
+       st.lists(F32, min_size=3 * N_JOINTS + 9, max_size=3 * N_JOINTS + 9),
+       st.integers(0, 255), F32, st.lists(F32, min_size=7, max_size=7), st.booleans())
+def test_sensor_bytes_are_the_documented_layout_and_decode_to_exactly_its_values(
+        seq, stamp, sim_time, ack, floats, contacts, battery, pose, valid):
+    """Both ways: encode_sensor writes the layout field by field (docs/protocol.md), decode_sensor
+    reads back exactly the values packed, each field in its place."""
+    n = N_JOINTS
+    layout = protocol.HEADER.pack(b"CRW", 1, protocol.KIND_SENSOR, int(valid), n, seq, stamp) + (
+        struct.pack("<dQ" + "f" * (3 * n + 9) + "Bf7f", sim_time, ack, *floats, contacts, battery,
+                    *pose))
+    f = np.array(floats)
+    fields = dict(q=f[:n], dq=f[n:2 * n], stiffness=f[2 * n:3 * n], imu_angle=f[3 * n:3 * n + 3],
+                  gyro=f[3 * n + 3:3 * n + 6], acc=f[3 * n + 6:])
+    s = protocol.Sensor(seq=seq, stamp_ns=stamp, sim_time=sim_time, ack=ack, contacts=contacts,
+                        battery=battery, pose=np.array(pose), pose_valid=valid, **fields)
+    assert protocol.encode_sensor(s) == layout
+    back = protocol.decode_sensor(layout, n)
+    assert (back.seq, back.stamp_ns, back.sim_time, back.ack, back.contacts, back.battery,
+            back.pose_valid) == (seq, stamp, sim_time, ack, contacts, battery, valid)
+    for k, v in (*fields.items(), ("pose", np.array(pose))):
+        got = getattr(back, k)
+        assert got.dtype == np.float64 and np.array_equal(got, v), k
 
 
 def test_command_round_trip_with_and_without_speed_limit():
@@ -90,8 +129,12 @@ def test_non_finite_values_are_refused(field, value):
     getattr(c, field)[4] = value
     with pytest.raises(protocol.ProtocolError, match="NaN or inf"):
         protocol.decode_command(protocol.encode_command(c), NAO.n_joints)
+    for bad in (dict(sim_time=np.nan), dict(battery=np.inf), dict(pose=np.full(7, np.nan)),
+                dict(acc=np.array([0.0, np.inf, 9.81]))):
+        with pytest.raises(protocol.ProtocolError, match="NaN or inf"):
+            protocol.decode_sensor(protocol.encode_sensor(sensor(**bad)), NAO.n_joints)
     s = sensor()
-    s.q[0] = np.nan
+    s.q[0] = value
     with pytest.raises(protocol.ProtocolError, match="NaN or inf"):
         protocol.decode_sensor(protocol.encode_sensor(s), NAO.n_joints)
 

@@ -80,6 +80,7 @@ class Daemon:
         self._state_thread: threading.Thread | None = None
         self._closed = threading.Event()  # ends the state thread (stop alone may be re-armed)
         self._pub = control_publisher(session, self.bkeys["command"])
+        self._writer = protocol.CommandWriter(self.ctl.robot.n_joints)
         self._state_pub = session.declare_publisher(self.keys["state"])
         self._ents = [
             session.declare_subscriber(self.bkeys["sensors"], self._on_sensor),
@@ -238,8 +239,7 @@ class Daemon:
                 self._note_mode()
             t1 = time.perf_counter_ns()
             self.cmd_seq += 1
-            buf = protocol.encode_command(protocol.Command(
-                seq=self.cmd_seq, stamp_ns=time.monotonic_ns(), ack=s.seq, q=q, stiffness=stiff))
+            buf = self._writer.encode(self.cmd_seq, time.monotonic_ns(), s.seq, q, stiff)
             t2 = time.perf_counter_ns()
             self._pub.put(buf)
             t3 = time.perf_counter_ns()

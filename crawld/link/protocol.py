@@ -7,6 +7,7 @@ logs that and applies nothing.
 
 from __future__ import annotations
 
+import math
 import struct
 from functools import lru_cache
 from dataclasses import dataclass, field
@@ -115,14 +116,31 @@ def command_size(n: int) -> int:
     return HEADER.size + _command_struct(n).size
 
 
+# The sensor body after the header: sim_time, ack, then 3n + 9 float32 (q, dq, stiffness, imu,
+# gyro, acc) as one block, then contacts, battery and the pose (`_sensor_struct` spells it out).
+_SIM_ACK = struct.Struct("<dQ")
+_SENSOR_TAIL = struct.Struct("<Bf7f")
+
+
 def encode_sensor(s: Sensor) -> bytes:
+    """The bytes of _sensor_struct(n).pack(sim_time, ack, *floats, contacts, battery, *pose)
+    after the header, with the joint floats cast into one block (not made into 3n + 9 Python
+    floats every period)."""
     flags = FLAG_POSE_VALID if s.pose_valid else 0
     n = len(s.q)
-    head = HEADER.pack(MAGIC, VERSION, KIND_SENSOR, flags, n, s.seq, s.stamp_ns)
-    arrays = np.concatenate([s.q, s.dq, s.stiffness, s.imu_angle, s.gyro, s.acc]).astype("<f4")
-    pose = np.asarray(s.pose, dtype="<f4")
-    body = _sensor_struct(n).pack(s.sim_time, s.ack, *arrays, s.contacts, s.battery, *pose)
-    return head + body
+    buf = bytearray(sensor_size(n))
+    HEADER.pack_into(buf, 0, MAGIC, VERSION, KIND_SENSOR, flags, n, s.seq, s.stamp_ns)
+    at = HEADER.size + _SIM_ACK.size
+    _SIM_ACK.pack_into(buf, HEADER.size, s.sim_time, s.ack)
+    block, i = np.frombuffer(buf, "<f4", 3 * n + 9, at), 0
+    for v, k in zip((s.q, s.dq, s.stiffness, s.imu_angle, s.gyro, s.acc), (n, n, n, 3, 3, 3)):
+        if len(v) != k:
+            raise struct.error(f"sensor field of {len(v)} values, expected {k}")
+        block[i:i + k] = v  # float64 → float32, rounded as astype rounds
+        i += k
+    _SENSOR_TAIL.pack_into(buf, at + 4 * block.size, s.contacts, s.battery,
+                           *np.asarray(s.pose, dtype="<f4"))
+    return bytes(buf)
 
 
 # encode_command packs the header with the body's ack and the trailing speed limit itself and
@@ -130,6 +148,7 @@ def encode_sensor(s: Sensor) -> bytes:
 # (`<` packs without padding), without making 52 float objects every control tick.
 _COMMAND_HEAD = struct.Struct(HEADER.format + "Q")
 _F32 = struct.Struct("<f")
+_U64 = struct.Struct("<Q")
 
 
 def encode_command(c: Command) -> bytes:
@@ -139,6 +158,31 @@ def encode_command(c: Command) -> bytes:
     arrays = np.concatenate((c.q, c.stiffness)).astype("<f4")
     return b"".join((head, arrays.tobytes(),
                      _F32.pack(c.speed_limit if c.speed_limit is not None else 1.0)))
+
+
+class CommandWriter:
+    """encode_command's bytes for n joints, written into one preallocated buffer: no Command,
+    no concatenated or cast arrays per tick (the daemon's `encode` part, docs/benchmarks.md).
+    Returns an immutable copy, which the transport may keep."""
+
+    def __init__(self, n: int):
+        self.n, head = n, _COMMAND_HEAD.size
+        self._buf = bytearray(command_size(n))
+        self._q = np.frombuffer(self._buf, "<f4", n, head)
+        self._stiffness = np.frombuffer(self._buf, "<f4", n, head + 4 * n)
+        self._limit_at = head + 8 * n
+
+    def encode(self, seq: int, stamp_ns: int, ack: int, q: np.ndarray, stiffness: np.ndarray,
+               speed_limit: float | None = None) -> bytes:
+        if len(q) != self.n or len(stiffness) != self.n:
+            raise ValueError(f"command of {len(q)} / {len(stiffness)} joints, writer for {self.n}")
+        flags = FLAG_SPEED_LIMIT if speed_limit is not None else 0
+        _COMMAND_HEAD.pack_into(self._buf, 0, MAGIC, VERSION, KIND_COMMAND, flags, self.n, seq,
+                                stamp_ns, ack)
+        np.copyto(self._q, q, casting="same_kind")  # float64 → float32 as astype rounds it
+        np.copyto(self._stiffness, stiffness, casting="same_kind")
+        _F32.pack_into(self._buf, self._limit_at, speed_limit if speed_limit is not None else 1.0)
+        return bytes(self._buf)
 
 
 def _header(buf: bytes, kind: int, n_joints: int, size: int):
@@ -158,20 +202,18 @@ def _header(buf: bytes, kind: int, n_joints: int, size: int):
     return flags, seq, stamp
 
 
-def _finite(name: str, values) -> None:
-    if not np.all(np.isfinite(values)):
-        raise ProtocolError(f"{name} contains NaN or inf")
-
-
 def decode_sensor(buf: bytes, n: int) -> Sensor:
     """The sensor message of a robot with n joints."""
     flags, seq, stamp = _header(buf, KIND_SENSOR, n, sensor_size(n))
-    v = _sensor_struct(n).unpack_from(buf, HEADER.size)
-    sim_time, ack = v[0], v[1]
-    arr = np.array(v[2 : 2 + 3 * n + 9], dtype=float)
-    contacts, battery = v[2 + 3 * n + 9], v[3 + 3 * n + 9]
-    pose = np.array(v[4 + 3 * n + 9 :], dtype=float)
-    _finite("sensor", np.concatenate([[sim_time, battery], arr, pose]))
+    at = HEADER.size + _SIM_ACK.size
+    sim_time, ack = _SIM_ACK.unpack_from(buf, HEADER.size)
+    arr = np.frombuffer(buf, "<f4", 3 * n + 9, at).astype(float)  # the values struct gives
+    at += 4 * arr.size
+    contacts = buf[at]
+    tail = np.frombuffer(buf, "<f4", 8, at + 1).astype(float)  # battery, then the pose
+    if not (math.isfinite(sim_time) and np.isfinite(arr).all() and np.isfinite(tail).all()):
+        raise ProtocolError("sensor contains NaN or inf")
+    battery, pose = float(tail[0]), tail[1:]
     return Sensor(
         seq=seq,
         stamp_ns=stamp,
@@ -193,17 +235,19 @@ def decode_sensor(buf: bytes, n: int) -> Sensor:
 def decode_command(buf: bytes, n: int) -> Command:
     """The command message for a robot with n joints."""
     flags, seq, stamp = _header(buf, KIND_COMMAND, n, command_size(n))
-    v = _command_struct(n).unpack_from(buf, HEADER.size)
-    arr = np.array(v[1 : 1 + 2 * n], dtype=float)
-    limit = v[1 + 2 * n]
-    _finite("command", np.append(arr, limit))
-    stiffness = arr[n:]
-    if np.any(stiffness < 0) or np.any(stiffness > 1):
+    (ack,) = _U64.unpack_from(buf, HEADER.size)
+    # q, stiffness and the speed limit: one float32 block, as float64 (the values struct gives)
+    arr = np.frombuffer(buf, "<f4", 2 * n + 1, HEADER.size + _U64.size).astype(float)
+    if not np.isfinite(arr).all():
+        raise ProtocolError("command contains NaN or inf")
+    limit = float(arr[2 * n])
+    stiffness = arr[n : 2 * n]
+    if stiffness.min() < 0 or stiffness.max() > 1:
         raise ProtocolError("command stiffness outside 0..1")
     speed_limit = None
     if flags & FLAG_SPEED_LIMIT:
         if not 0 < limit <= 1:
             raise ProtocolError(f"command speed_limit {limit} outside (0, 1]")
         speed_limit = limit
-    return Command(seq=seq, stamp_ns=stamp, ack=v[0], q=arr[:n], stiffness=stiffness,
+    return Command(seq=seq, stamp_ns=stamp, ack=ack, q=arr[:n], stiffness=stiffness,
                    speed_limit=speed_limit)
