@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import itertools
 import json
+import os
 
 import zenoh
 
@@ -74,3 +76,18 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+TRANSPORTS = ("tcp", "unixsock")  # on one host: TCP loopback, or a Unix socket (zenoh's unixsock-stream)
+_SOCKETS = itertools.count()
+
+
+def local_endpoint(transport: str, folder: str) -> str:
+    """A fresh endpoint on this host: tcp/127.0.0.1 on a free port, or a Unix socket in
+    folder (keep its path short: AF_UNIX paths are at most 107 bytes)."""
+    if transport == "unixsock":
+        return f"unixsock-stream/{folder}/peer-{os.getpid()}-{next(_SOCKETS)}.sock"
+    if transport != "tcp":
+        raise ValueError(f"transport {transport!r}: allowed: {', '.join(TRANSPORTS)}")
+    return f"tcp/127.0.0.1:{free_port()}"
+

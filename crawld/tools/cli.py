@@ -36,6 +36,7 @@ TARGETS = {
 }
 
 ENGINES = ("pybullet", "mujoco")
+TRANSPORTS = ("tcp", "unixsock")  # crawld.link.zsession's, not imported here: zenoh loads slowly
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -86,6 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gait")
     p.add_argument("--seed", type=int)
     p.add_argument("--realtime", action="store_true", help="wall-clock paced (default lockstep)")
+    p.add_argument("--transport", choices=TRANSPORTS, default="tcp",
+                   help="daemon ↔ bridge link: tcp/127.0.0.1 or unixsock-stream/ sockets")
     p.add_argument("--rerun", metavar="SPEC", help="off|spawn|serve|connect=URL|save=FILE.rrd")
     p.add_argument("--json", action="store_true", help="last stdout line is the JSON summary")
     p.add_argument("--checkpoints", type=float, metavar="S",
@@ -208,6 +211,9 @@ def build_parser() -> argparse.ArgumentParser:
         if kind == "sim":
             b.add_argument("--engine", choices=(*ENGINES, "both"), default="pybullet",
                            help="both: the two engines side by side in one process")
+            b.add_argument("--echo", choices=(*TRANSPORTS, "off"), default="tcp",
+                           help="also the lockstep with a bare zenoh round trip per period over "
+                                "this transport (one engine; off: skip)")
         if kind == "loop":
             b.add_argument("--rerun", metavar="SPEC",
                            help="also measure the loop with this telemetry against off")
@@ -218,7 +224,7 @@ def build_parser() -> argparse.ArgumentParser:
                            help="the fleet robots' control rate (default 25: 8 pairs at "
                                 "100 Hz need ~3 cores)")
         if kind == "latency":
-            b.add_argument("--transport", choices=("tcp", "unixsock"), default="tcp",
+            b.add_argument("--transport", choices=TRANSPORTS, default="tcp",
                            help="tcp/127.0.0.1 or a unixsock-stream/ socket (on-host only)")
     return ap
 

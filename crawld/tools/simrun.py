@@ -6,9 +6,11 @@ from __future__ import annotations
 
 import json
 import logging
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 
@@ -20,7 +22,7 @@ from crawld.telemetry import summary
 from crawld.config import Config
 from crawld.daemon.service import Daemon
 from crawld.rt import gc_guard, realtime_setup
-from crawld.link.zsession import free_port, open_session
+from crawld.link.zsession import local_endpoint, open_session
 
 log = logging.getLogger("crawld.sim")
 
@@ -86,8 +88,17 @@ def run_sim(args, cfg: Config, interrupted: threading.Event | None = None) -> di
     if every is not None and not 0 < every <= args.seconds:
         raise ValueError(f"--checkpoints {every}: allowed: more than 0, at most --seconds")
     robot = cfg.robot.name
-    p_daemon, p_bridge = free_port(), free_port()
-    d_ep, b_ep = f"tcp/127.0.0.1:{p_daemon}", f"tcp/127.0.0.1:{p_bridge}"
+    # the daemon ↔ bridge link: TCP loopback, or Unix sockets in a folder of our own
+    sockets = tempfile.mkdtemp(prefix="crawld-sim-")
+    try:
+        return _run(args, cfg, interrupted, robot, every, sockets)
+    finally:
+        shutil.rmtree(sockets, ignore_errors=True)
+
+
+def _run(args, cfg: Config, interrupted: threading.Event, robot: str, every, sockets: str) -> dict:
+    transport = getattr(args, "transport", "tcp")
+    d_ep, b_ep = local_endpoint(transport, sockets), local_endpoint(transport, sockets)
     seed = args.seed if args.seed is not None else cfg.sim.seed
     lockstep = not args.realtime
     from crawld.telemetry import stream as tm
