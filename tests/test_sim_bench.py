@@ -19,3 +19,16 @@ def test_bench_sim_measures_both_engines_against_their_own_bare_physics():
         assert r["torso_x_m"] > 0.05  # the open-loop crawl went forward in both
     assert res["ratio_mujoco_pybullet"] == round(
         res["mujoco"]["realtime_factor"] / res["pybullet"]["realtime_factor"], 2)
+
+
+def test_bench_sim_echo_floor_adds_one_bare_round_trip_per_lockstep_period():
+    lines, r = bench_json("sim", "--seconds", "1", "--echo", "unixsock", timeout=240)
+    assert any(line.strip().startswith("echo floor") for line in lines)
+    f = r["echo_floor"]
+    assert f["transport"] == "unixsock"
+    assert f["rtt_us"]["n"] == 100  # one round trip per 10 ms period of the 1 s run
+    assert 0 < f["rtt_us"]["p50"] <= f["rtt_us"]["p99"]
+    # the round trips come on top of the lockstep period: slower than the world alone
+    assert f["realtime_factor"] < f["lockstep_realtime_factor"]
+    assert 0 < f["transport_share"] < 1
+    assert abs(f["ratio_to_baseline"] - f["realtime_factor"] / r["baseline_realtime_factor"]) < 0.02

@@ -11,7 +11,6 @@ compute) — what zenoh and two Python callbacks cost on their own.
 
 from __future__ import annotations
 
-import itertools
 import json
 import subprocess
 import sys
@@ -23,10 +22,9 @@ import numpy as np
 
 from crawld.robots import NAO as robot
 from crawld.link import protocol
-from crawld.link.zsession import control_publisher, free_port, open_session
+from crawld.link.zsession import control_publisher, local_endpoint, open_session
 
 ROBOT = "bench"
-_SOCKETS = itertools.count()
 
 
 def _sample() -> protocol.Sensor:
@@ -51,7 +49,7 @@ def _measure(session, seconds: float, warmup: float = 1.0) -> np.ndarray:
         got.set()
 
     sub = session.declare_subscriber(keys["command"], on_cmd)
-    s, sent, lat = _sample(), {}, []
+    s, sent = _sample(), {}
     period, seq = 0.01, 0
     deadline = time.monotonic() + 30
     # wait until the other side answers at all
@@ -71,27 +69,89 @@ def _measure(session, seconds: float, warmup: float = 1.0) -> np.ndarray:
         seq += 1
         s.seq = seq
         s.stamp_ns = time.monotonic_ns()
-        sent[seq] = s.stamp_ns
+        if time.monotonic() > end_warm:
+            sent[seq] = s.stamp_ns
         pub.put(protocol.encode_sensor(s))
         got.wait(0.05)
         got.clear()
-        if seq in box and time.monotonic() > end_warm:
-            lat.append((box[seq] - sent[seq]) / 1000.0)
         nxt += period
         time.sleep(max(0.0, nxt - time.monotonic()))
+    # a late answer is a long latency, not a lost one: wait for stragglers, then count them all
+    end = time.monotonic() + 1.0
+    while time.monotonic() < end and not all(k in box for k in sent):
+        got.wait(0.05)
+        got.clear()
     sub.undeclare()
     pub.undeclare()
-    return np.array(lat)
+    return np.array([(box[k] - t) / 1000.0 for k, t in sent.items() if k in box])
 
 
 def echo_main(listen: str) -> None:
-    """The baseline peer: answer every sample by sending its header back as a 'command'."""
+    """The baseline peer: answer every sample by sending its header back as a 'command'. Ends
+    when its stdin closes: with the process that started it, however that one ends."""
     s = open_session([listen])
     keys = protocol.keys(ROBOT)
     pub = control_publisher(s, keys["command"])
     s.declare_subscriber(keys["sensors"], lambda smp: pub.put(smp.payload.to_bytes()[:24]))
     print("echo ready", flush=True)
-    threading.Event().wait()
+    sys.stdin.read()
+    s.close()
+
+
+class Echo:
+    """A bare echo process (echo_main) and our session to it. round_trip() times one sensor
+    sample out and its echo back, waiting as a lockstep bridge waits for its command: the
+    transport's part of a lockstep period, with nothing computed on the other side."""
+
+    def __init__(self, transport: str, tmp: str, timeout: float = 30.0):
+        self.transport, ep = transport, local_endpoint(transport, tmp)
+        self._p = subprocess.Popen([sys.executable, "-m", "crawld.tools.benches.latency", ep],
+                                   stdin=subprocess.PIPE, stdout=subprocess.DEVNULL)
+        self._s = None
+        try:
+            self._s = open_session([], [ep])
+            keys = protocol.keys(ROBOT)
+            self._pub = control_publisher(self._s, keys["sensors"])
+            self._cond, self._back = threading.Condition(), 0
+            self._sub = self._s.declare_subscriber(keys["command"], self._on_echo)
+            self._sample, self._seq = _sample(), 0
+            deadline = time.monotonic() + timeout  # until the echo answers at all
+            while self.round_trip(0.1) is None:
+                if time.monotonic() > deadline:
+                    raise RuntimeError(f"the echo on {ep} did not answer in {timeout:g} s")
+        except BaseException:
+            self.close()
+            raise
+
+    def _on_echo(self, sample) -> None:
+        seq = protocol.HEADER.unpack_from(sample.payload.to_bytes())[5]
+        with self._cond:
+            self._back = seq
+            self._cond.notify_all()
+
+    def round_trip(self, timeout: float = 1.0) -> int | None:
+        """ns from the put of a fresh sample to its echo's arrival here; None: none came."""
+        self._seq += 1
+        seq = self._sample.seq = self._seq
+        self._sample.stamp_ns = time.monotonic_ns()
+        buf = protocol.encode_sensor(self._sample)
+        t0 = time.perf_counter_ns()
+        self._pub.put(buf)
+        with self._cond:
+            if not self._cond.wait_for(lambda: self._back == seq, timeout):
+                return None
+        return time.perf_counter_ns() - t0
+
+    def close(self) -> None:
+        if self._s is not None:
+            self._s.close()
+        self._p.stdin.close()
+        self._p.terminate()
+        try:
+            self._p.wait(10)
+        except subprocess.TimeoutExpired:
+            self._p.kill()
+            self._p.wait()
 
 
 def stats(lat: np.ndarray) -> dict:
@@ -104,7 +164,7 @@ def stats(lat: np.ndarray) -> dict:
 
 
 def _run_peer(cmd: list[str], ep: str, seconds: float) -> np.ndarray:
-    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL)
+    p = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL)
     try:
         session = open_session([], [ep])
         try:
@@ -119,13 +179,6 @@ def _run_peer(cmd: list[str], ep: str, seconds: float) -> np.ndarray:
             p.kill()
 
 
-def endpoint(transport: str, tmp: str) -> str:
-    """A fresh endpoint of the transport: TCP on loopback, or a Unix socket in tmp."""
-    if transport == "unixsock":
-        return f"unixsock-stream/{tmp}/peer-{next(_SOCKETS)}.sock"
-    return f"tcp/127.0.0.1:{free_port()}"
-
-
 def main(args, cfg) -> int:
     seconds = args.seconds or 10.0
     transport = getattr(args, "transport", "tcp")
@@ -134,9 +187,9 @@ def main(args, cfg) -> int:
 
 
 def _main(args, seconds: float, transport: str, tmp: str) -> int:
-    ep = endpoint(transport, tmp)
+    ep = local_endpoint(transport, tmp)
     base = _run_peer([sys.executable, "-m", "crawld.tools.benches.latency", ep], ep, seconds)
-    ep2 = endpoint(transport, tmp)
+    ep2 = local_endpoint(transport, tmp)
     daemon = [sys.executable, "-m", "crawld", "run", "--lockstep", "--robot", ROBOT,
               "--listen", ep2, "--set", "daemon.bridge_timeout_ms=1000"]
     lat = _run_peer(daemon, ep2, seconds)

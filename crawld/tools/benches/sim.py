@@ -8,6 +8,11 @@ shoulders and hips, elbow lift in swing) at 100 Hz, so the contacts are those of
 The baseline, in the same run, is a second world with the same seed fed the same commands
 and stepped with bare engine steps (World.physics) timed alone: the world is deterministic, so that
 is exactly the physics of the measured run without any of our per-period Python work.
+
+The echo floor (`--echo tcp|unixsock`, one engine): a third world does the lockstep period again
+and after each one a bare zenoh round trip to an echo process (crawld.tools.benches.latency.Echo),
+at the cadence `crawld sim` has. That is `crawld sim` with a daemon that answers at once and
+computes nothing: the best factor the two-process lockstep reaches over that transport here.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import gc
 import json
 import math
 import os
+import tempfile
 import time
 
 import numpy as np
@@ -88,6 +94,60 @@ def _interleaved(measured: World, replay: World, commands: np.ndarray, period: f
     finally:
         gc.enable()
     return spent
+
+
+def _with_echo(world: World, echo, commands: np.ndarray, period: float) -> tuple[float, np.ndarray]:
+    """Per period the lockstep world's apply + step + sensors, then one round trip to the echo:
+    (the world's wall seconds, each round trip's ns)."""
+    one = np.ones(robot.n_joints)
+    clock, wall, rtt = time.perf_counter, 0.0, np.zeros(len(commands), np.int64)
+    gc.collect()
+    gc.disable()
+    try:
+        for i, q in enumerate(commands):
+            t0 = clock()
+            world.apply(q, one)
+            world.step(period)
+            world.sensors()
+            wall += clock() - t0
+            ns = echo.round_trip()
+            if ns is None:
+                raise RuntimeError("the echo stopped answering")
+            rtt[i] = ns
+    finally:
+        gc.enable()
+    return wall, rtt
+
+
+def echo_floor(engine: str, cfg: Config, seconds: float, transport: str, baseline: float) -> dict:
+    """The lockstep period plus a bare zenoh round trip, over `transport`: the factor `crawld
+    sim` would reach with a daemon that takes no time, and its ratio to the bare-physics
+    `baseline` factor measured just before."""
+    from crawld.tools.benches.latency import Echo
+
+    period = 1.0 / cfg.sim.control_hz
+    commands = open_loop_crawl(round(seconds / period), period)
+    world = make_world(engine, cfg)
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            echo = Echo(transport, tmp)
+            try:
+                wall, rtt = _with_echo(world, echo, commands, period)
+            finally:
+                echo.close()
+    finally:
+        world.close()
+    sim_s, total = len(commands) * period, wall + rtt.sum() / 1e9
+    us = rtt / 1e3
+    return {
+        "transport": transport,
+        "rtt_us": {"p50": round(float(np.percentile(us, 50)), 1),
+                   "p99": round(float(np.percentile(us, 99)), 1), "n": int(len(us))},
+        "lockstep_realtime_factor": round(sim_s / wall, 2),
+        "realtime_factor": round(sim_s / total, 2),
+        "transport_share": round(rtt.sum() / 1e9 / total, 3),
+        "ratio_to_baseline": round(sim_s / total / baseline, 3),
+    }
 
 
 class _Run:
@@ -195,6 +255,14 @@ def main(args, cfg: Config) -> int:
     if engine != "both":
         result = measure(engine, cfg, seconds)
         _print(result)
+        transport = getattr(args, "echo", "off")
+        if transport != "off":
+            f = result["echo_floor"] = echo_floor(engine, cfg, seconds, transport,
+                                                  result["baseline_realtime_factor"])
+            print(f"  echo floor  lockstep + bare zenoh {transport} round trip (p50 "
+                  f"{f['rtt_us']['p50']:.0f} us, p99 {f['rtt_us']['p99']:.0f} us): "
+                  f"{f['realtime_factor']:.2f}x real time, {f['ratio_to_baseline']:.2f} of the "
+                  f"baseline; the round trip alone is {100 * f['transport_share']:.1f}% of it")
     else:  # side by side in this process, interleaved: the ratio is the figure
         runs = measure_both(cfg, seconds)
         for r in runs.values():
