@@ -1,6 +1,9 @@
 """Configuration: defaults that work, the shipped file, overrides and errors that name the key."""
 
 import json
+import os
+import subprocess
+import sys
 
 import pytest
 
@@ -56,3 +59,18 @@ def test_config_show_prints_the_effective_config_as_toml_or_json():
 def test_bad_set_on_any_command_exits_1_naming_the_key():
     r = run_cli("sim", "--seconds", "1", "--set", "loop.rate_hz=1")
     assert r.returncode == 1 and "loop.rate_hz" in r.stderr
+
+
+@pytest.mark.parametrize("given, expect", [(None, "0"), ("25", "25")])
+def test_every_crawld_command_asks_the_rerun_allocator_to_purge_at_once_unless_told(given, expect):
+    """MIMALLOC_PURGE_DELAY=0 keeps a serving daemon's RSS flat (docs/benchmarks.md); it must be
+    in the environment before the Rerun bindings load, and a user's own value stays."""
+    env = {k: v for k, v in os.environ.items() if k != "MIMALLOC_PURGE_DELAY"}
+    if given is not None:
+        env["MIMALLOC_PURGE_DELAY"] = given
+    code = ("import os, sys; from crawld.tools.cli import main; main(['config', 'show']); "
+            "print('rerun' in sys.modules, os.environ['MIMALLOC_PURGE_DELAY'])")
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == f"False {expect}"

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
 import sys
 
 from crawld import config as cfgmod
@@ -255,7 +256,17 @@ def _config_cmd(args) -> int:
     return 0
 
 
+# The Rerun bindings' allocator (mimalloc) keeps freed memory a while before giving it back; a
+# `--rerun serve` daemon frees old chunks all the time and its RSS crept for ten minutes. Purged
+# at once it is flat from minute two (docs/benchmarks.md, "mimalloc's purge delay"). mimalloc
+# reads this when the bindings load, so it is set before anything imports rerun; a value in the
+# environment wins.
+ALLOCATOR_ENV = {"MIMALLOC_PURGE_DELAY": "0"}
+
+
 def main(argv: list[str] | None = None) -> int:
+    for k, v in ALLOCATOR_ENV.items():
+        os.environ.setdefault(k, v)
     args = build_parser().parse_args(argv)
     try:
         if args.command == "config":
