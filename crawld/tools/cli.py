@@ -258,9 +258,9 @@ def _config_cmd(args) -> int:
 
 # The Rerun bindings' allocator (mimalloc) keeps freed memory a while before giving it back; a
 # `--rerun serve` daemon frees old chunks all the time and its RSS crept for ten minutes. Purged
-# at once it is flat from minute two (docs/benchmarks.md, "mimalloc's purge delay"). mimalloc
-# reads this when the bindings load, so it is set before anything imports rerun; a value in the
-# environment wins.
+# at once it is flat from minute two, unless loop.mlockall pins the pages (docs/benchmarks.md,
+# "mimalloc's purge delay"). mimalloc reads this when the bindings load, so it is set before
+# anything imports rerun; a value in the environment wins.
 ALLOCATOR_ENV = {"MIMALLOC_PURGE_DELAY": "0"}
 
 
