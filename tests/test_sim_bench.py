@@ -27,7 +27,7 @@ def test_bench_sim_echo_floor_adds_one_bare_round_trip_per_lockstep_period():
     f = r["echo_floor"]
     assert f["transport"] == "unixsock"
     assert f["rtt_us"]["n"] == 100  # one round trip per 10 ms period of the 1 s run
-    assert 0 < f["rtt_us"]["p50"] <= f["rtt_us"]["p99"]
+    assert 0 < f["rtt_us"]["p50_us"] <= f["rtt_us"]["p99_us"]
     # the round trips come on top of the lockstep period: slower than the world alone
     assert f["realtime_factor"] < f["lockstep_realtime_factor"]
     assert 0 < f["transport_share"] < 1

@@ -143,21 +143,12 @@ def encode_sensor(s: Sensor) -> bytes:
     return bytes(buf)
 
 
-# encode_command packs the header with the body's ack and the trailing speed limit itself and
-# copies the joint floats as one block: the same bytes as _COMMAND.pack(ack, *floats, limit)
-# (`<` packs without padding), without making 52 float objects every control tick.
+# CommandWriter packs the header with the body's ack and the trailing speed limit itself and
+# casts the joint floats in as one block: the same bytes as _command_struct(n).pack(ack, *floats,
+# limit) after the header (`<` packs without padding), without 52 float objects per tick.
 _COMMAND_HEAD = struct.Struct(HEADER.format + "Q")
 _F32 = struct.Struct("<f")
 _U64 = struct.Struct("<Q")
-
-
-def encode_command(c: Command) -> bytes:
-    flags = FLAG_SPEED_LIMIT if c.speed_limit is not None else 0
-    head = _COMMAND_HEAD.pack(MAGIC, VERSION, KIND_COMMAND, flags, len(c.q), c.seq, c.stamp_ns,
-                              c.ack)
-    arrays = np.concatenate((c.q, c.stiffness)).astype("<f4")
-    return b"".join((head, arrays.tobytes(),
-                     _F32.pack(c.speed_limit if c.speed_limit is not None else 1.0)))
 
 
 class CommandWriter:
@@ -183,6 +174,11 @@ class CommandWriter:
         np.copyto(self._stiffness, stiffness, casting="same_kind")
         _F32.pack_into(self._buf, self._limit_at, speed_limit if speed_limit is not None else 1.0)
         return bytes(self._buf)
+
+
+def encode_command(c: Command) -> bytes:
+    return CommandWriter(len(c.q)).encode(c.seq, c.stamp_ns, c.ack, c.q, c.stiffness,
+                                          c.speed_limit)
 
 
 def _header(buf: bytes, kind: int, n_joints: int, size: int):

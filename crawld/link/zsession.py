@@ -90,4 +90,3 @@ def local_endpoint(transport: str, folder: str) -> str:
     if transport != "tcp":
         raise ValueError(f"transport {transport!r}: allowed: {', '.join(TRANSPORTS)}")
     return f"tcp/127.0.0.1:{free_port()}"
-

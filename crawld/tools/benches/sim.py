@@ -123,7 +123,7 @@ def echo_floor(engine: str, cfg: Config, seconds: float, transport: str, baselin
     """The lockstep period plus a bare zenoh round trip, over `transport`: the factor `crawld
     sim` would reach with a daemon that takes no time, and its ratio to the bare-physics
     `baseline` factor measured just before."""
-    from crawld.tools.benches.latency import Echo
+    from crawld.tools.benches.latency import Echo, stats
 
     period = 1.0 / cfg.sim.control_hz
     commands = open_loop_crawl(round(seconds / period), period)
@@ -138,11 +138,9 @@ def echo_floor(engine: str, cfg: Config, seconds: float, transport: str, baselin
     finally:
         world.close()
     sim_s, total = len(commands) * period, wall + rtt.sum() / 1e9
-    us = rtt / 1e3
     return {
         "transport": transport,
-        "rtt_us": {"p50": round(float(np.percentile(us, 50)), 1),
-                   "p99": round(float(np.percentile(us, 99)), 1), "n": int(len(us))},
+        "rtt_us": stats(rtt / 1e3),
         "lockstep_realtime_factor": round(sim_s / wall, 2),
         "realtime_factor": round(sim_s / total, 2),
         "transport_share": round(rtt.sum() / 1e9 / total, 3),
@@ -260,7 +258,7 @@ def main(args, cfg: Config) -> int:
             f = result["echo_floor"] = echo_floor(engine, cfg, seconds, transport,
                                                   result["baseline_realtime_factor"])
             print(f"  echo floor  lockstep + bare zenoh {transport} round trip (p50 "
-                  f"{f['rtt_us']['p50']:.0f} us, p99 {f['rtt_us']['p99']:.0f} us): "
+                  f"{f['rtt_us']['p50_us']:.0f} us, p99 {f['rtt_us']['p99_us']:.0f} us): "
                   f"{f['realtime_factor']:.2f}x real time, {f['ratio_to_baseline']:.2f} of the "
                   f"baseline; the round trip alone is {100 * f['transport_share']:.1f}% of it")
     else:  # side by side in this process, interleaved: the ratio is the figure
