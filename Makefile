@@ -8,10 +8,15 @@ STAMP := $(VENV)/.installed
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml
+# constraints.txt pins every package at the version docs/benchmarks.md's figures were measured
+# with (issue 30), so a rebuilt venv is the measured one. After an upgrade, measure again and
+# regenerate it: `$(BIN)/pip freeze --exclude-editable | grep -v '^crawld' > constraints.txt`.
+$(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[dev]'
+	$(BIN)/python -m pip install -q -c constraints.txt -e '.[dev]'
+	# the kernels compiled ahead of time (crawld.core.aot): a daemon that maps no numba/LLVM
+	$(BIN)/python -m crawld.core.aot
 	touch $(STAMP)
 
 # The PyBullet NAO crawling under the daemon, headless; summary printed, recording written.
@@ -29,6 +34,7 @@ bench: $(STAMP)
 	$(BIN)/crawld bench sim
 	$(BIN)/crawld bench loop
 	$(BIN)/crawld bench latency
+	$(BIN)/crawld bench memory
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -89,8 +89,10 @@ class BridgeServer:
         self.daemon_alive = False
         self.daemon_lost = 0  # times the daemon's token went away
         self._lost_taken = 0
+        self._daemon_ending = False  # the daemon said it ends its run (daemon_end)
         self._daemon_sub = session.liveliness().declare_subscriber(
             self.keys["daemon_alive"], self._on_daemon_alive, history=True)
+        self._end = session.declare_queryable(self.keys["daemon_end"], self._on_daemon_end)
         self._extra = []
 
     # --- commands -------------------------------------------------------------------------
@@ -108,11 +110,21 @@ class BridgeServer:
             self.received += 1
             self._cond.notify_all()
 
+    def _on_daemon_end(self, query: zenoh.Query) -> None:
+        self._daemon_ending = True
+        query.reply(query.key_expr, b"")
+
     def _on_daemon_alive(self, sample: zenoh.Sample) -> None:
         alive = sample.kind == zenoh.SampleKind.PUT
         if self.daemon_alive and not alive:
+            # held the same either way (daemon_gone); only a daemon that vanished is a warning
             self.daemon_lost += 1
-            log.warning("daemon liveliness token gone")
+            if self._daemon_ending:
+                log.info("daemon ended its run")
+            else:
+                log.warning("daemon liveliness token gone")
+        if alive:
+            self._daemon_ending = False
         self.daemon_alive = alive
 
     def daemon_gone(self) -> bool:
@@ -160,6 +172,8 @@ class BridgeServer:
             "commands_refused": self.rejected,
             "last_error": self.last_error,
             "sensor_seq": self.seq,
+            "daemon_alive": self.daemon_alive,
+            "daemon_lost": self.daemon_lost,  # its token went away (an end or a loss)
             **self._status_extra(),
         }
 
@@ -182,8 +196,8 @@ class BridgeServer:
         self._extra.append(self.session.declare_queryable(key, on_query))
 
     def close(self) -> None:
-        for ent in [self._sub, self._status, self._token, self._daemon_sub, self._pub,
-                    *self._extra]:
+        for ent in [self._sub, self._status, self._token, self._daemon_sub, self._end,
+                    self._pub, *self._extra]:
             try:
                 ent.undeclare()
             except Exception:
@@ -229,3 +243,13 @@ class Reconnect:
 
     def wait_s(self, now: float) -> float:
         return max(0.0, self.next_attempt - now)
+
+
+def refuse_other_models(cfg, bridge: str) -> str:
+    """'' when robot.model is the NAO, else why `bridge` (a NAO-only bridge) cannot drive it."""
+    if cfg.robot.model == "nao":
+        return ""
+    return (f"bridge {bridge}: robot.model = {cfg.robot.model!r}: this bridge drives the NAO "
+            f"only (its joints, its {'NAOqi' if bridge == 'naoqi' else 'LoLA'} API); "
+            "use robot.model = nao, or bridge sim|mujoco for a simulated "
+            f"{cfg.robot.model} (docs/icub.md says what a real iCub's bridge needs)")

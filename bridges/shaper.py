@@ -47,6 +47,13 @@ class Shaper:
         self._hold_s = None
         self._t0, self._q0 = 0.0, None
 
+    def status(self, now: float, bridge_cfg) -> dict:
+        """The phase and the watchdog, for a robot bridge's status (config.BridgeConfig)."""
+        wd = self.watchdog
+        return {"phase": self.phase, "watchdog": wd.state(now),
+                "watchdog_ms": bridge_cfg.watchdog_ms, "relax_after_s": bridge_cfg.relax_after_s,
+                "stiffness_scale": wd.stiffness_scale(now)}
+
     @property
     def engaged(self) -> bool:
         return self.phase != "idle"

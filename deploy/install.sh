@@ -2,12 +2,18 @@
 # Install crawld as systemd services on the robot host (docs/deploy.md).
 #
 #   deploy/install.sh [--prefix P] [--destdir D] [--no-venv] [--no-user] [--python PY]
-#                     [--pip-args "ARGS"] [--robots R,R,... [--operators "NAME=R,R NAME=*"]
-#                     [--viewers "NAME ..."]] [--uninstall]
+#                     [--pip-args "ARGS"] [--robots R,R,... [--robot R]
+#                     [--operators "NAME=R,R NAME=*"] [--viewers "NAME ..."]] [--ros2] [--uninstall]
+#
+# --ros2: also the ROS 2 gateway, crawld-ros2.service (`crawld ros2`, docs/ros2.md), with its
+# own zenoh user "ros2" (P/etc/crawld/zenoh/ros2.json5, password in ros2-secrets.env).
 #
 # --robots: a lab router: credentials and access control per robot (crawld acl, docs/deploy.md);
-# P/etc/crawld/zenoh/ then also holds daemon-R, bridge-R and one json5 per operator and viewer
-# (default operator: "operator=*"), and lab-secrets.env (their passwords, kept across runs).
+# P/etc/crawld/zenoh/ then holds daemon-R, bridge-R and one json5 per operator and viewer
+# (default operator: "operator=*"), and lab-secrets.env (their passwords, kept across runs),
+# instead of the one-robot daemon/bridge/operator json5. --robot R: the robot of this host (one
+# of --robots; alone, a lab of that one robot): crawld.service and crawld-bridge@ run it as
+# daemon-R and bridge-R. Default: this host's name if it is one of --robots, else the first.
 #
 # Lays out (P = --prefix, default empty, i.e. /):
 #   P/opt/crawld/venv              Python venv with crawld[naoqi] (skipped with --no-venv)
@@ -32,8 +38,10 @@ PIP_ARGS=""
 UNINSTALL=0
 SERVICE_USER=crawld
 ROBOTS=""
+ROBOT=""
 OPERATORS="operator=*"
 VIEWERS=""
+WITH_ROS2=0
 
 usage() { sed -n '2,5p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "install.sh: $*" >&2; exit 1; }
@@ -50,8 +58,10 @@ while [[ $# -gt 0 ]]; do
         --python) PYTHON=${2:?--python needs an interpreter}; shift 2 ;;
         --pip-args) PIP_ARGS=${2?--pip-args needs a value}; shift 2 ;;
         --robots) ROBOTS=${2:?--robots needs R,R,...}; shift 2 ;;
+        --robot) ROBOT=${2:?--robot needs a robot name}; shift 2 ;;
         --operators) OPERATORS=${2?--operators needs "NAME=R,R ..."}; shift 2 ;;
         --viewers) VIEWERS=${2?--viewers needs "NAME ..."}; shift 2 ;;
+        --ros2) WITH_ROS2=1; shift ;;
         --uninstall) UNINSTALL=1; shift ;;
         -h|--help) usage; exit 0 ;;
         *) usage >&2; die "unknown option $1" ;;
@@ -61,6 +71,21 @@ PREFIX=${PREFIX%/}
 DESTDIR=${DESTDIR%/}
 [[ -z $PREFIX || $PREFIX == /* ]] || die "--prefix $PREFIX: must be an absolute path"
 [[ -z $DESTDIR || $DESTDIR == /* ]] || die "DESTDIR $DESTDIR: must be an absolute path"
+[[ -n $ROBOTS || -z $ROBOT ]] || ROBOTS=$ROBOT  # --robot alone: a lab of that one robot
+if [[ -n $ROBOTS ]]; then
+    if [[ -z $ROBOT ]]; then
+        ROBOT=${ROBOTS%%,*}
+        host=$(hostname -s 2>/dev/null || true)
+        [[ ,$ROBOTS, == *,"$host",* ]] && ROBOT=$host
+    fi
+    [[ ,$ROBOTS, == *,"$ROBOT",* ]] || die "--robot $ROBOT: allowed: one of --robots $ROBOTS"
+fi
+# a lab runs crawld acl: with --no-venv, on --python, which must have crawld's dependencies
+if [[ -n $ROBOTS && $WITH_VENV == 0 && $UNINSTALL == 0 ]]; then
+    (cd "$SRC" && "$PYTHON" -c 'import crawld.tools.acl' 2> /dev/null) \
+        || die "--robots: crawld acl needs a Python with crawld's dependencies; $PYTHON has not" \
+               "(with --no-venv, name one: --python /path/to/venv/bin/python)"
+fi
 
 ROOT="$DESTDIR$PREFIX"          # where files are written
 OPT="$PREFIX/opt/crawld"        # the paths the installed files name
@@ -81,6 +106,7 @@ if [[ $UNINSTALL == 1 ]]; then
     [[ -f $MANIFEST ]] || { say "nothing installed under ${ROOT:-/} (no $MANIFEST)"; exit 0; }
     if [[ $SYSTEMD == 1 ]]; then
         systemctl disable --now crawld.service crawld-router.service || true
+        systemctl disable --now crawld-ros2.service 2> /dev/null || true
         systemctl stop 'crawld-bridge@*.service' || true
     fi
     while read -r sum path; do
@@ -180,6 +206,14 @@ if [[ $WITH_VENV == 1 ]]; then
         echo "$src_sum" > "$VENV/.crawld-source"
         CHANGED+=("$(rel "$VENV") (crawld from $SRC)")
     fi
+    # The kernels compiled ahead of time (crawld.core.aot; a no-op when current): the daemon
+    # then maps no numba/LLVM (docs/benchmarks.md "Issue 30"). It needs gcc and Python's
+    # headers; without them the daemon runs numba's JIT (≈ 220 MB resident rather than ≈ 75).
+    if aot=$("$VENV/bin/python" -m crawld.core.aot 2>&1); then
+        if [[ $aot == *"built: "* ]]; then CHANGED+=("$(rel "$VENV") (kernels compiled)"); fi
+    else
+        echo "warning: kernels not compiled ahead of time (numba's JIT instead): ${aot##*$'\n'}" >&2
+    fi
 fi
 
 render_zenoh() {
@@ -209,22 +243,62 @@ if [[ -n $ROBOTS ]]; then
     (cd "$SRC" && "$ACL_PY" -m crawld acl "${acl_args[@]}" > /dev/null) \
         || die "crawld acl failed (robots $ROBOTS, operators $OPERATORS, viewers $VIEWERS)"
     echo "$(sha "$LAB_SECRETS") $(rel "$LAB_SECRETS")" >> "$STAGE/MANIFEST"
-    for f in router.json5 operator.json5 users.txt; do  # the lab's, in their usual place
+    # the lab's, in their usual place; the one-robot daemon/bridge/operator json5 name users
+    # that the lab's users.txt does not have: not installed (an earlier install's go below)
+    rm -f "$STAGE/daemon.json5" "$STAGE/bridge.json5" "$STAGE/operator.json5"
+    for f in router.json5 operator.json5 users.txt; do
         [[ -f $STAGE/lab/$f ]] && mv "$STAGE/lab/$f" "$STAGE/$f"
     done
     for f in "$STAGE"/lab/*.json5; do LAB_FILES+=("$(basename "$f")"); done
+    # this host's robot: its daemon and bridge run with its own credentials, as generated
+    daemon_id="--robot $ROBOT --set zenoh.config_file=$ETC/zenoh/daemon-$ROBOT.json5"
+    bridge_id="--robot $ROBOT --set zenoh.config_file=$ETC/zenoh/bridge-$ROBOT.json5"
+    sed -i -e "s#^\(ExecStart=.* run --bridge naoqi --config $ETC/crawld.toml\)\$#\1 $daemon_id#" \
+        "$STAGE/crawld.service"
+    sed -i -e "s#--set zenoh.config_file=$ETC/zenoh/bridge.json5\$#$bridge_id#" \
+        -e "s#(user \"bridge\")#(user \"bridge-$ROBOT\")#" "$STAGE/crawld-bridge@.service"
+    sed -i -e "s#$ETC/zenoh/daemon.json5#$ETC/zenoh/daemon-$ROBOT.json5#" "$STAGE/crawld.toml"
+    grep -q "daemon-$ROBOT.json5" "$STAGE/crawld.service" \
+        && grep -q "bridge-$ROBOT.json5" "$STAGE/crawld-bridge@.service" \
+        || die "the shipped units' ExecStart= lines are not what --robots rewrites"
+fi
+
+# ---- --ros2: the ROS 2 gateway (docs/ros2.md), its unit and its own zenoh user ----------
+if [[ $WITH_ROS2 == 1 ]]; then
+    ROS2_SECRETS="$DESTDIR$ETC/zenoh/ros2-secrets.env"
+    if [[ ! -f $ROS2_SECRETS ]]; then
+        mkdir -p "$(dirname "$ROS2_SECRETS")"
+        (umask 077; echo "ROS2_PASSWORD=$(head -c 24 /dev/urandom | base64 | tr -d '+/=')" \
+            > "$ROS2_SECRETS")
+        CHANGED+=("$(rel "$ROS2_SECRETS")")
+    fi
+    # shellcheck disable=SC1090
+    source "$ROS2_SECRETS"
+    echo "$(sha "$ROS2_SECRETS") $(rel "$ROS2_SECRETS")" >> "$STAGE/MANIFEST"
+    echo "ros2:$ROS2_PASSWORD" >> "$STAGE/users.txt"
+    relocate "$SRC/config/zenoh/ros2.json5" | sed -e "s#@ROS2_PASSWORD@#$ROS2_PASSWORD#g" \
+        > "$STAGE/ros2.json5"
+    relocate "$SRC/deploy/systemd/crawld-ros2.service" > "$STAGE/crawld-ros2.service"
+    put "$STAGE/ros2.json5" "$DESTDIR$ETC/zenoh/ros2.json5" 640 config
+    put "$STAGE/crawld-ros2.service" "$DESTDIR$UNITDIR/crawld-ros2.service" 644
+    put "$SRC/docs/ros2.md" "$DESTDIR$OPT/share/doc/ros2.md" 644
+    SERVICE_FILES_ROS2=(ros2.json5)
 fi
 
 put "$STAGE/crawld.toml" "$DESTDIR$ETC/crawld.toml" 644 config
 put "$STAGE/router.json5" "$DESTDIR$ETC/zenoh/router.json5" 644 config
-put "$STAGE/daemon.json5" "$DESTDIR$ETC/zenoh/daemon.json5" 640 config
-put "$STAGE/bridge.json5" "$DESTDIR$ETC/zenoh/bridge.json5" 640 config
-put "$STAGE/operator.json5" "$DESTDIR$ETC/zenoh/operator.json5" 600 config
+for f in daemon bridge; do
+    [[ -f $STAGE/$f.json5 ]] && put "$STAGE/$f.json5" "$DESTDIR$ETC/zenoh/$f.json5" 640 config
+done
+[[ -f $STAGE/operator.json5 ]] \
+    && put "$STAGE/operator.json5" "$DESTDIR$ETC/zenoh/operator.json5" 600 config
 put "$STAGE/users.txt" "$DESTDIR$ETC/zenoh/users.txt" 640
 put "$STAGE/crawld-router" "$DESTDIR$OPT/bin/crawld-router" 755
 put "$SRC/docs/deploy.md" "$DESTDIR$OPT/share/doc/deploy.md" 644
 for u in "${UNITS[@]}"; do put "$STAGE/$u" "$DESTDIR$UNITDIR/$u" 644; done
-SERVICE_FILES=(daemon.json5 bridge.json5 users.txt)
+SERVICE_FILES=(users.txt)
+[[ -z $ROBOTS ]] && SERVICE_FILES+=(daemon.json5 bridge.json5)
+SERVICE_FILES+=(${SERVICE_FILES_ROS2[@]+"${SERVICE_FILES_ROS2[@]}"})
 for f in "${LAB_FILES[@]}"; do  # the robots' own credentials for the service user, the rest 0600
     case $f in
         daemon-*|bridge-*) put "$STAGE/lab/$f" "$DESTDIR$ETC/zenoh/$f" 640; SERVICE_FILES+=("$f") ;;
@@ -241,6 +315,22 @@ if [[ $HOST == 1 ]] && getent group "$SERVICE_USER" > /dev/null; then
 fi
 
 
+# Files an earlier install wrote that this one does not (a one-robot install turned lab, a
+# robot dropped from --robots): removed if unchanged since, else kept and named. Passwords
+# are kept (a lab install run once without --robots must not lose the lab's).
+declare -A NEW=()
+while read -r _ path; do NEW[$path]=1; done < "$STAGE/MANIFEST"
+for path in "${!OLD_SUM[@]}"; do
+    f="$ROOT/$path"
+    [[ -n ${NEW[$path]:-} || ! -e $f || $path == *secrets.env ]] && continue
+    if [[ $(sha "$f") == "${OLD_SUM[$path]}" ]]; then
+        rm -f "$f"
+        CHANGED+=("$path (removed: no longer installed)")
+    else
+        say "kept $f (edited locally; no longer installed)"
+    fi
+done
+
 sort -k2 "$STAGE/MANIFEST" > "$STAGE/MANIFEST.sorted"
 if ! cmp -s "$STAGE/MANIFEST.sorted" "$MANIFEST"; then
     install -D -m 644 "$STAGE/MANIFEST.sorted" "$MANIFEST"
@@ -254,4 +344,5 @@ printf 'install.sh: changed %s\n' "${CHANGED[@]}"
 if [[ $SYSTEMD == 1 ]]; then
     systemctl daemon-reload
     say "enable with: systemctl enable --now crawld-router.service crawld.service crawld-bridge@naoqi.service"
+    [[ $WITH_ROS2 == 1 ]] && say "and the ROS 2 gateway: systemctl enable --now crawld-ros2.service"
 fi

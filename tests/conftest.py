@@ -12,6 +12,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import pytest
 
@@ -27,7 +28,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 # physics never eats the margin they measure.
 REALTIME = {"test_daemon_e2e", "test_daemon_notify", "test_latency_bench", "test_lola_bridge",
             "test_lola_fuzz", "test_loop_bench", "test_loop_rt", "test_loop_ticker",
-            "test_naoqi_bridge", "test_naoqi_e2e", "test_naoqi_virtual", "test_notify_sdnotify"}
+            "test_naoqi_bridge", "test_naoqi_e2e", "test_naoqi_virtual", "test_notify_sdnotify",
+            "test_ros2_live"}
 
 
 # In tests/reliability/ but bounding no time (every wait is a functional deadline of seconds):
@@ -71,13 +73,16 @@ def session_pair():
 
 
 class Proc:
-    """A crawld subprocess with captured output, always stopped at teardown."""
+    """A crawld subprocess, always stopped at teardown. Its output goes to a file, not a pipe:
+    a pipe nobody reads fills at 64 KB and then blocks the process on its next log line."""
 
     def __init__(self, *args: str, env=None):
         self.args = list(args)
+        self.log = tempfile.TemporaryFile("w+", encoding="utf-8")
         self.p = subprocess.Popen([sys.executable, "-m", "crawld", *args], cwd=ROOT,
-                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                  env={**os.environ, **(env or {})}, start_new_session=True)
+                                  stdout=self.log, stderr=subprocess.STDOUT, text=True,
+                                  env={**os.environ, "PYTHONFAULTHANDLER": "1", **(env or {})},
+                                  start_new_session=True)  # a crash prints its Python stacks
 
     def stop(self, sig=signal.SIGTERM, timeout: float = 10.0) -> int:
         if self.p.poll() is None:
@@ -95,12 +100,18 @@ class Proc:
             self.p.wait()
 
     def output(self) -> str:
-        return self.p.stdout.read() if self.p.stdout else ""
+        """Everything the process printed so far."""
+        self.log.seek(0)
+        return self.log.read()
+
+    def tail(self, lines: int = 40) -> str:
+        return "".join(self.output().splitlines(keepends=True)[-lines:])
 
 
 @pytest.fixture
 def procs():
-    """Start processes with procs(*args); every one is killed at teardown."""
+    """Start processes with procs(*args); every one is stopped at teardown, and its last lines
+    printed (pytest shows them when the test failed)."""
     started: list[Proc] = []
 
     def start(*args, env=None) -> Proc:
@@ -110,12 +121,43 @@ def procs():
 
     yield start
     for p in started:
-        p.stop(timeout=5)
+        code = p.stop(timeout=5)
+        print(f"--- crawld {' '.join(p.args)} (exit {code}):\n{p.tail()}")
+        p.log.close()
 
 
 def run_cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "crawld", *args], cwd=ROOT,
                           capture_output=True, text=True, timeout=timeout)
+
+
+def sensor_bytes(seq: int, **fields) -> bytes:
+    """A NAO sensor sample's bytes, at the crawl posture, for a bridge side written by hand
+    (fields: any Sensor field, e.g. battery=0.8, has=protocol.HAS_BATTERY)."""
+    import numpy as np
+
+    from crawld.link import protocol
+    from crawld.robots import NAO
+
+    n = NAO.n_joints
+    base = dict(seq=seq, stamp_ns=0, sim_time=0.01 * seq, ack=0, q=NAO.crawl().copy(),
+                dq=np.zeros(n), stiffness=np.ones(n), imu_angle=np.array([0.0, 0.5, 0.0]),
+                gyro=np.zeros(3), acc=np.array([0, 0, 9.81]), contacts=0b1111)
+    return protocol.encode_sensor(protocol.Sensor(**{**base, **fields}))
+
+
+def ctl_fleet(*args: str) -> dict:
+    """`crawld ctl ... fleet --json` (args: how ctl reaches the fleet, its --timeout among
+    them): {robot: its row}, {} when ctl found none (exit 2) — a test polls it."""
+    r = run_cli("ctl", *args, "fleet", "--json")
+    if r.returncode != 0:
+        return {}
+    return {row["robot"]: row for row in json.loads(r.stdout.strip().splitlines()[-1])["robots"]}
+
+
+def fleet_modes(*args: str) -> dict:
+    """{robot: (mode, fault)} from ctl_fleet."""
+    return {name: (row.get("mode"), row.get("fault")) for name, row in ctl_fleet(*args).items()}
 
 
 def bench_json(*args: str, timeout: float = 120) -> tuple[list[str], dict]:
@@ -128,11 +170,6 @@ def bench_json(*args: str, timeout: float = 120) -> tuple[list[str], dict]:
 
 
 ROUTER = os.path.join(ROOT, "deploy", "crawld-router")
-
-
-def point_at(zdir, port: int) -> str:
-    """crawld.tools.benches.fleetnet.point_at on tcp/127.0.0.1:port."""
-    return fleetnet.point_at(zdir, f"tcp/127.0.0.1:{port}")
 
 
 class Router:
@@ -177,3 +214,32 @@ class Router:
         self.notify.close()
         shutil.rmtree(self.dir, ignore_errors=True)
         return self.p.returncode
+
+
+@pytest.fixture(scope="module")
+def routers(tmp_path_factory):
+    """Start crawld-routers, each on a free loopback port and READY when returned; every one
+    is stopped when the module's tests are done. routers(zdir) points the json5 files of zdir
+    (router.json5 and its clients, as install.sh or `crawld acl` wrote them) at the port and
+    runs zdir/router.json5; routers() runs a plain router (no authentication or access
+    control), linked to another's endpoint with connect=. script: an installed copy."""
+    started: list[Router] = []
+    plain = tmp_path_factory.mktemp("routers")
+
+    def start(zdir=None, connect: str | None = None, script=ROUTER) -> Router:
+        port = free_port()
+        ep = f"tcp/127.0.0.1:{port}"
+        if zdir is not None:
+            config = Path(zdir) / "router.json5"
+            fleetnet.point_at(zdir, ep)
+        else:
+            config = fleetnet.router_config(plain / f"router-{port}.json5", ep, connect)
+        r = Router(config, script=script)
+        r.port, r.endpoint = port, ep
+        started.append(r)
+        r.expect(b"READY=1")
+        return r
+
+    yield start
+    for r in reversed(started):
+        r.stop()

@@ -9,22 +9,20 @@ import json
 import pytest
 import zenoh
 
-from crawld.link.zsession import free_port, reply_json
+from crawld.link.zsession import reply_json
 
-from .conftest import Router, point_at, run_cli, wait_for
+from .conftest import run_cli, wait_for
 
 ROBOTS = ("nao1", "nao2")
 
 
 @pytest.fixture(scope="module")
-def lab(tmp_path_factory):
+def lab(tmp_path_factory, routers):
     out = tmp_path_factory.mktemp("lab")
     r = run_cli("acl", "--robots", ",".join(ROBOTS), "--operator", "alice=nao1",
                 "--operator", "bob=*", "--viewer", "carol", "--out", str(out))
     assert r.returncode == 0, r.stderr
-    port = free_port()
-    point_at(out, port)
-    router = Router(out / "router.json5")
+    router = routers(out)  # listening: a client session opens at once
     sessions = {}
 
     def session(user: str) -> zenoh.Session:
@@ -34,13 +32,11 @@ def lab(tmp_path_factory):
         return sessions[user]
 
     try:
-        router.expect(b"READY=1")  # listening: a client session opens at once
         daemons = {r: Daemon(session(f"daemon-{r}"), r) for r in ROBOTS}
-        yield {"out": out, "port": port, "session": session, "daemons": daemons}
+        yield {"out": out, "port": router.port, "session": session, "daemons": daemons}
     finally:
         for s in sessions.values():
             s.close()
-        router.stop()
 
 
 class Daemon:

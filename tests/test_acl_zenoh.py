@@ -18,9 +18,9 @@ from types import SimpleNamespace
 import pytest
 import zenoh
 
-from crawld.link.zsession import free_port, reply_json
+from crawld.link.zsession import reply_json
 
-from .conftest import ROOT, Router, point_at, wait_for
+from .conftest import ROOT, wait_for
 
 INSTALL = os.path.join(ROOT, "deploy", "install.sh")
 ROBOT = "nao"
@@ -31,16 +31,15 @@ def _install(prefix: Path) -> SimpleNamespace:
     subprocess.run(["bash", INSTALL, "--prefix", str(prefix), "--no-venv", "--no-user"],
                    check=True, capture_output=True, text=True)
     zdir = prefix / "etc/crawld/zenoh"
-    port = free_port()
-    point_at(zdir, port)
     secrets = dict(line.split("=", 1) for line in (zdir / "secrets.env").read_text().splitlines()
                    if "=" in line and not line.startswith("#"))
-    return SimpleNamespace(prefix=prefix, zdir=zdir, port=port, secrets=secrets)
+    return SimpleNamespace(prefix=prefix, zdir=zdir, secrets=secrets)
 
 
-def _router(inst: SimpleNamespace) -> Router:
-    """The installed crawld-router on the installed router.json5."""
-    return Router(inst.zdir / "router.json5", script=inst.prefix / "opt/crawld/bin/crawld-router")
+def _router(routers, inst: SimpleNamespace):
+    """The installed crawld-router on the installed router.json5, the install's json5 files
+    pointed at its port."""
+    return routers(inst.zdir, script=inst.prefix / "opt/crawld/bin/crawld-router")
 
 
 @pytest.fixture(scope="module")
@@ -49,13 +48,8 @@ def inst(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def router(inst):
-    r = _router(inst)
-    try:
-        r.expect(b"READY=1")
-        yield r
-    finally:
-        r.stop()
+def router(inst, routers):
+    return _router(routers, inst)
 
 
 def _open(inst, name: str, edit=None) -> zenoh.Session:
@@ -228,7 +222,7 @@ def test_operator_cannot_bypass_the_daemon_onto_the_bridge_keys(operator, daemon
 
 
 def test_session_without_credentials_is_refused_at_the_handshake(inst, router, operator, daemon):
-    plain = json.dumps({"mode": "client", "connect": {"endpoints": [f"tcp/127.0.0.1:{inst.port}"]},
+    plain = json.dumps({"mode": "client", "connect": {"endpoints": [router.endpoint]},
                         "scouting": {"multicast": {"enabled": False}}})
     with pytest.raises(zenoh.ZError):
         zenoh.open(zenoh.Config.from_json5(plain))
@@ -252,16 +246,11 @@ def test_operator_with_a_wrong_password_is_refused(inst, router):
         _open(inst, "operator.json5", edit=lambda t: t.replace(wrong, wrong + "x"))
 
 
-def test_router_reports_ready_then_stopping_on_sigterm(tmp_path):
-    inst = _install(tmp_path)
-    r = _router(inst)
-    try:
-        r.expect(b"READY=1")
-        r.p.send_signal(signal.SIGTERM)
-        r.expect(b"STOPPING=1")
-        assert r.p.wait(10) == 0
-    finally:
-        r.stop()
+def test_router_reports_ready_then_stopping_on_sigterm(tmp_path, routers):
+    r = _router(routers, _install(tmp_path))  # READY=1 once listening
+    r.p.send_signal(signal.SIGTERM)
+    r.expect(b"STOPPING=1")
+    assert r.p.wait(10) == 0
 
 
 @pytest.mark.slow

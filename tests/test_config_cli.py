@@ -74,3 +74,16 @@ def test_every_crawld_command_asks_the_rerun_allocator_to_purge_at_once_unless_t
                        text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip().splitlines()[-1] == f"False {expect}"
+
+
+@pytest.mark.parametrize("content", [None, "{not json5"], ids=["missing", "not-json5"])
+@pytest.mark.parametrize("command", [("ctl", "--timeout", "1", "status"),
+                                     ("run", "--bridge", "sim")], ids=["ctl", "run"])
+def test_an_unusable_zenoh_config_file_exits_1_naming_the_key_not_a_traceback(
+        tmp_path, content, command):
+    f = tmp_path / "zenoh.json5"
+    if content is not None:
+        f.write_text(content)
+    r = run_cli(*command, "--set", f"zenoh.config_file={f}", timeout=60)
+    assert r.returncode == 1, r.stderr
+    assert f"config error: zenoh.config_file '{f}'" in r.stderr and "Traceback" not in r.stderr

@@ -156,7 +156,7 @@ def test_ctl_wait_start_issued_with_the_bridge_and_daemon_start_gets_it_crawling
     start = procs("ctl", "--robot", ROBOT, "--connect", d_ep, "--wait", "60", "start")
     procs("bridge", "sim", "--realtime", "--robot", ROBOT, "--listen", b_ep, "--connect", d_ep)
     procs("run", "--bridge", "sim", "--robot", ROBOT, "--listen", d_ep, "--connect", b_ep, *TIMEOUT)
-    assert start.p.wait(timeout=90) == 0, start.p.stdout.read()
+    assert start.p.wait(timeout=90) == 0, start.output()
     assert wait_mode(d_ep, "crawling")["fault"] == ""
 
 
@@ -172,20 +172,3 @@ def test_ctl_wait_without_a_daemon_exits_2_after_the_wait():
 def test_ctl_without_a_daemon_exits_2():
     r = run_cli("ctl", "--robot", "nobody", "--connect", endpoint(), "--timeout", "0.5", "status")
     assert r.returncode == 2 and "no daemon answered" in r.stderr
-
-
-def test_sim_summary_has_every_design_field_and_one_tick_per_period():
-    r = run_cli("sim", "--seconds", "20", "--json", "--seed", "1", timeout=600)
-    assert r.returncode == 0, r.stderr
-    res = json.loads(r.stdout.strip().splitlines()[-1])
-    for k in ("sim_seconds", "distance_m", "lateral_m", "speed_mps", "steady_speed_mps",
-              "heading_change_deg", "fell", "max_roll_deg", "phase_lags_deg", "realtime_factor",
-              "loop", "yaw_rate_dps", "yaw_rate_cmd_dps"):
-        assert k in res, k
-    assert set(res["phase_lags_deg"]) == {"RArm", "LLeg", "RLeg"}
-    lp = res["loop"]
-    for k in ("rate_hz", "ticks", "overruns", "jitter_us", "compute_us"):
-        assert k in lp
-    for k in ("p50", "p99", "max"):
-        assert k in lp["jitter_us"] and k in lp["compute_us"]
-    assert lp["ticks"] == round(lp["rate_hz"] * res["sim_seconds"])

@@ -123,6 +123,36 @@ def test_a_lab_install_has_credentials_per_robot_kept_across_runs_and_removed_by
     assert files(tmp_path) == {}
 
 
+def test_a_lab_install_refuses_an_operator_named_like_a_robots_daemon(tmp_path):
+    r = subprocess.run(["bash", INSTALL, "--no-user", "--prefix", str(tmp_path), "--no-venv",
+                        "--robots", "nao1,nao2", "--operators", "daemon-nao2=nao1",
+                        "--python", sys.executable], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 1 and "--operator daemon-nao2:" in r.stderr, r.stdout + r.stderr
+    assert not (tmp_path / "etc/crawld/zenoh/daemon-nao1.json5").exists()
+
+
+def test_a_lab_install_with_no_venv_and_a_python_without_crawlds_dependencies_says_so(tmp_path):
+    bare = tmp_path / "bare"  # a Python with no site packages: no zenoh, no pydantic
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(bare)], check=True)
+    r = subprocess.run(["bash", INSTALL, "--no-user", "--prefix", str(tmp_path / "p"),
+                        "--no-venv", "--robots", "nao1", "--python", str(bare / "bin/python")],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 1 and "Traceback" not in r.stderr, r.stdout + r.stderr
+    assert "crawld acl needs a Python with crawld's dependencies" in r.stderr, r.stderr
+    assert "--python" in r.stderr and not (tmp_path / "p/etc/crawld").exists()
+
+
+def test_a_lab_install_without_robot_takes_the_first_robot_and_refuses_a_stranger(tmp_path):
+    install("--prefix", tmp_path, "--no-venv", "--robots", "nao1,nao2",
+            "--python", sys.executable)
+    unit = (tmp_path / "etc/systemd/system/crawld.service").read_text()
+    assert "--robot nao1 --set zenoh.config_file=" in unit and "daemon-nao1.json5" in unit
+    r = subprocess.run(["bash", INSTALL, "--no-user", "--prefix", str(tmp_path / "b"),
+                        "--no-venv", "--robots", "nao1,nao2", "--robot", "nao9"],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 1 and "--robot nao9" in r.stderr and "allowed" in r.stderr, r.stderr
+
+
 def test_an_edited_config_survives_reinstall_and_uninstall(tmp_path):
     install("--prefix", tmp_path, "--no-venv")
     toml = tmp_path / "etc/crawld/crawld.toml"

@@ -4,6 +4,7 @@ whose ExecStart binaries exist), warnings included, and the service contract hol
 from __future__ import annotations
 
 import configparser
+import json
 import os
 import shutil
 import subprocess
@@ -39,10 +40,8 @@ def _systemd_analyze() -> str:
                 "UNITS NOT VERIFIED !!!")
 
 
-@pytest.fixture(scope="module")
-def installed(tmp_path_factory) -> Path:
-    prefix = tmp_path_factory.mktemp("units")
-    subprocess.run(["bash", INSTALL, "--prefix", str(prefix), "--no-venv", "--no-user"],
+def _install(prefix: Path, *args: str) -> Path:
+    subprocess.run(["bash", INSTALL, "--prefix", str(prefix), "--no-venv", "--no-user", *args],
                    check=True, capture_output=True)
     # The venv is skipped: point its crawld at this checkout's so ExecStart= names a real one.
     venv_bin = prefix / "opt/crawld/venv/bin"
@@ -57,6 +56,21 @@ def installed(tmp_path_factory) -> Path:
     return prefix
 
 
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory) -> Path:
+    return _install(tmp_path_factory.mktemp("units"))
+
+
+@pytest.fixture(scope="module")
+def robot_host(tmp_path_factory) -> Path:
+    """nao2's host in a lab of two robots: the one-robot install first, then the lab's."""
+    prefix = tmp_path_factory.mktemp("lab-units")
+    subprocess.run(["bash", INSTALL, "--prefix", str(prefix), "--no-venv", "--no-user"],
+                   check=True, capture_output=True)
+    return _install(prefix, "--robots", "nao1,nao2", "--robot", "nao2",
+                    "--operators", "alice=nao1 bob=*", "--python", sys.executable)
+
+
 def _verify(path: Path) -> subprocess.CompletedProcess:
     return subprocess.run([_systemd_analyze(), "verify", "--man=no", str(path)],
                           capture_output=True, text=True, timeout=120, cwd="/")
@@ -66,6 +80,35 @@ def _verify(path: Path) -> subprocess.CompletedProcess:
 def test_systemd_analyze_verify_accepts_the_unit_without_a_warning(installed, unit):
     r = _verify(installed / "etc/systemd/system" / unit)
     assert r.returncode == 0 and r.stdout + r.stderr == "", r.stdout + r.stderr
+
+
+@pytest.mark.parametrize("unit", UNITS)
+def test_a_lab_robot_hosts_units_verify_without_a_warning(robot_host, unit):
+    r = _verify(robot_host / "etc/systemd/system" / unit)
+    assert r.returncode == 0 and r.stdout + r.stderr == "", r.stdout + r.stderr
+
+
+def _user(json5: Path) -> str:
+    return json.loads(json5.read_text())["transport"]["auth"]["usrpwd"]["user"]
+
+
+def test_a_lab_robot_hosts_daemon_and_bridge_run_as_its_robot_users_that_the_router_knows(
+        robot_host):
+    zdir = robot_host / "etc/crawld/zenoh"
+    users = {line.split(":", 1)[0] for line in (zdir / "users.txt").read_text().splitlines()}
+    units = robot_host / "etc/systemd/system"
+    for unit, argv0, who in (("crawld.service", "run", "daemon"),
+                             ("crawld-bridge@sim.service", "bridge", "bridge")):
+        start = _installed_unit(units / unit)["Service"]["ExecStart"].split()
+        assert start[1] == argv0 and start[start.index("--robot") + 1] == "nao2", start
+        conf = Path(start[start.index("--set") + 1].removeprefix("zenoh.config_file="))
+        assert conf == zdir / f"{who}-nao2.json5" and conf.is_file(), start
+        assert _user(conf) == f"{who}-nao2" and f"{who}-nao2" in users
+    # the one-robot files, whose users the lab's users.txt has not, are gone
+    assert not (zdir / "daemon.json5").exists() and not (zdir / "bridge.json5").exists()
+    assert not (zdir / "operator.json5").exists()
+    toml = cfgmod.load(str(robot_host / "etc/crawld/crawld.toml"))
+    assert toml.zenoh.config_file == str(zdir / "daemon-nao2.json5")
 
 
 def test_verify_does_catch_a_broken_unit(installed, tmp_path):
@@ -78,11 +121,15 @@ def test_verify_does_catch_a_broken_unit(installed, tmp_path):
     assert "no-such-crawld" in out and "Restartz" in out
 
 
-def _unit(name: str) -> configparser.ConfigParser:
+def _installed_unit(path) -> configparser.ConfigParser:
     cp = configparser.ConfigParser(strict=False, interpolation=None)
     cp.optionxform = str
-    cp.read(os.path.join(ROOT, "deploy/systemd", name))
+    cp.read(path)
     return cp
+
+
+def _unit(name: str) -> configparser.ConfigParser:
+    return _installed_unit(os.path.join(ROOT, "deploy/systemd", name))
 
 
 def test_daemon_unit_is_a_watched_notify_service_of_an_unprivileged_rt_capable_user():

@@ -1,6 +1,10 @@
 """The PyBullet NAO really crawls under the paper's CPG, through the real `crawld sim` process
-(lockstep bridge process + daemon over zenoh, default config): forward, straight, in the
-crawl's phase pattern, and with torso pitch and roll on a limit cycle (Fig 9)."""
+(the daemon and the bridge's world on the in-process link, default config): forward, straight,
+in the crawl's phase pattern, and with torso pitch and roll on a limit cycle (Fig 9).
+
+The gait tests run on `--link inproc`: the same messages as the two-process lockstep, which
+tests/test_inproc_link.py holds to the same summaries; the zenoh path is tested end to end
+elsewhere (test_daemon_e2e, test_sim_transport, test_sim_interrupt, test_telemetry_sim)."""
 
 from __future__ import annotations
 
@@ -20,8 +24,8 @@ SEEDS = [1, 2, 3]
 
 
 def sim(*args: str, timeout: float = 600) -> dict:
-    """`crawld sim ... --json` as a process; its last stdout line."""
-    r = run_cli("sim", *args, "--json", timeout=timeout)
+    """`crawld sim --link inproc ... --json` as a process; its last stdout line."""
+    r = run_cli("sim", "--link", "inproc", *args, "--json", timeout=timeout)
     assert r.returncode == 0, r.stdout + r.stderr
     return json.loads(r.stdout.strip().splitlines()[-1])
 

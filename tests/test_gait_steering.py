@@ -11,7 +11,7 @@ import pytest
 
 from crawld.config import TurnConfig
 from crawld.core.steering import max_rate_dps
-from tests.test_gait_crawl import sims
+from tests.test_gait_crawl import sim, sims
 
 TRACK = {(1.3, -1.0), (0.6, 0.5), (0.3, -0.5)}  # 1.3: open-loop turn +1 went −91° in 30 s;
 # 0.3: steered by the arm sweep alone (hip roll and stride do not turn the slow crawl)
@@ -36,6 +36,19 @@ def test_turn_is_a_yaw_rate_tracked_within_25_percent(speed, turn, steered):
     assert res["yaw_rate_cmd_dps"] == pytest.approx(want, abs=1e-3)
     assert res["yaw_rate_dps"] * want > 0, res  # never the wrong sense
     assert abs(res["yaw_rate_dps"] - want) <= max(0.25 * abs(want), 0.3), res
+    assert res["steering_saturated"] is False, res
+
+
+@pytest.mark.slow
+def test_an_unreachable_set_point_ends_the_sim_summary_saturated():
+    # 6 °/s at speed 0.4, twice what the actuators reach there (docs/gait.md,
+    # Steering: the reach sweep); 20 s, of which the last 8+ are judged
+    res = sim("--seconds", "20", "--seed", "1", "--speed", "0.4", "--turn", "1",
+              "--set", "turn.max_rate_dps=6", *CLOSED)
+    assert res["yaw_rate_cmd_dps"] == pytest.approx(6.0)
+    assert res["steering_saturated"] is True, res
+    # judged from the gyro (the window's rate) and the effort pinned at its bound
+    assert res["yaw_rate_window_dps"] < 0.8 * 6.0 and res["steering_limit_frac"] > 0.5, res
 
 
 @pytest.mark.slow

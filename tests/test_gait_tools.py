@@ -1,5 +1,5 @@
-"""The tuning tools: crawld.tools.evaluate is the `crawld sim` control path (same seed, same numbers)
-and `crawld sweep` writes its grid as CSV and plots from parallel processes."""
+"""The tuning tools: crawld.tools.evaluate is the `crawld sim` control path (same seed, same numbers;
+both on the in-process link, which tests/test_inproc_link.py holds to the zenoh one) and `crawld sweep` writes its grid as CSV and plots from parallel processes."""
 
 from __future__ import annotations
 
@@ -17,17 +17,17 @@ from tests.conftest import run_cli
 @pytest.mark.slow
 def test_evaluate_gives_the_same_summary_as_crawld_sim_for_the_same_seed():
     r = run_cli("sim", "--seconds", "6", "--seed", "4", "--turn", "0.5", "--checkpoints", "3",
-                "--json", timeout=300)
+                "--link", "inproc", "--json", timeout=300)
     assert r.returncode == 0, r.stderr
-    over_zenoh = json.loads(r.stdout.strip().splitlines()[-1])
+    sim = json.loads(r.stdout.strip().splitlines()[-1])
     run = evaluate.run(config.load(), 6.0, seed=4, turn=0.5)
     keys = ("distance_m", "lateral_m", "heading_change_deg", "steady_speed_mps", "max_roll_deg",
             "phase_lags_deg", "fell", "sim_seconds")
     for key in keys:
-        assert run.summary[key] == over_zenoh[key], key
+        assert run.summary[key] == sim[key], key
     assert run.t.shape == (600,) and run.q.shape == (600, 26)
     # a checkpoint says what a run cut there would say (the gait tests read 60 s off 120 s)
-    (first,) = over_zenoh["checkpoints"]
+    (first,) = sim["checkpoints"]
     cut = evaluate.run(config.load(), 3.0, seed=4, turn=0.5).summary
     same = lambda d: json.dumps({k: d[k] for k in keys}, sort_keys=True)  # noqa: E731 (NaN lags)
     assert same(first) == same(cut)
@@ -103,3 +103,12 @@ def test_sweep_refuses_bad_grids_naming_the_option(args, message, tmp_path):
     assert r.returncode == 1
     assert message in r.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_sweep_speeds_take_a_range_with_its_end_included():
+    speeds = sweep.parse_list("0.3:1.6:0.05", "speeds", 0.0, 10.0, lo_open=True)
+    assert len(speeds) == 27 and speeds[:2] == [0.3, 0.35] and speeds[-1] == 1.6
+    with pytest.raises(ValueError, match=r"--speeds '1:0:0.1': allowed: .* or A:B:STEP"):
+        sweep.parse_list("1:0:0.1", "speeds", 0.0, 10.0, lo_open=True)
+    with pytest.raises(ValueError, match="--speeds '0:1:0.5'"):  # 0 is outside (0, 10]
+        sweep.parse_list("0:1:0.5", "speeds", 0.0, 10.0, lo_open=True)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bridges.simworld import SimWorld
+from bridges.sim.pybullet_world import SimWorld
 from crawld.robots import NAO as robot
 from crawld.core import safety
 from crawld.config import Config

@@ -221,3 +221,16 @@ def test_a_bad_gain_schedule_is_refused_naming_it(bad):
     from crawld import config
     with pytest.raises(config.ConfigError, match="gain_by_speed"):
         config.load(None, [f"turn.gain_by_speed={bad}"])
+
+
+def test_default_gain_schedule_is_gentler_only_strictly_between_1_05_and_1_2_and_at_the_top():
+    """The full gains broke into a limit cycle at 1.1–1.15 (effort bang-bang between its
+    bounds, 23 % short, docs/gait.md): × 0.6 there, and every other speed keeps the gains it
+    was measured with (so its tracking runs stand)."""
+    new = steering.Curve(TurnConfig().gain_by_speed)
+    before = steering.Curve([(1.3, 1.0), (1.6, 0.6)])
+    assert new(1.1) == new(1.15) == pytest.approx(0.6)
+    for k in range(30, 165, 5):  # the issue-26 grid's speeds, 0.3..1.6
+        speed = k / 100
+        if not 1.05 < speed < 1.2:
+            assert new(speed) == pytest.approx(before(speed)), speed

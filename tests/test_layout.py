@@ -13,12 +13,17 @@ ALLOWED = {
     "daemon": {"core", "robots", "link", "telemetry", "config", "rt"},
     "telemetry": {"core", "robots", "link", "config"},
     "tools": {"core", "robots", "link", "daemon", "telemetry", "config", "rt", "bridges"},
+    "ros2": {"robots", "link", "config"},  # the ROS 2 gateway: a client of the daemon's keys
     "bridges": {"core", "robots", "link", "config", "rt"},
-    "config": {"robots"},  # robot.model is checked against the robot folders
+    "config": set(),  # robot.model is checked against the robot folders' names, not imports
     "rt": set(),  # the process's real-time set-up, the daemon's and the bridges'
     "__main__": {"tools"},
     "crawld": set(),
 }
+
+
+ROBOT_FOLDERS = sorted(p.name for p in (ROOT / "crawld" / "robots").iterdir()
+                       if (p / "__init__.py").is_file())
 
 
 def module_of(path: Path) -> str:
@@ -62,8 +67,10 @@ def seam_violations(found) -> list[str]:
         # outside crawld/robots/nao/ the NAO is reached through crawld.robots (get, or the NAO
         # default for what exists only for it: its bridges and benches); the core, the daemon,
         # the link and telemetry take the robot they are given, so they name none
-        if n.startswith("crawld.robots.nao") and not m.startswith("crawld.robots.nao"):
-            wrong.append(f"{m}:{line} imports {n}: only through crawld.robots")
+        for folder in ROBOT_FOLDERS:  # each robot's folder: only itself imports it
+            own = f"crawld.robots.{folder}"
+            if (n == own or n.startswith(own + ".")) and not (m == own or m.startswith(own + ".")):
+                wrong.append(f"{m}:{line} imports {n}: only through crawld.robots")
         if n == "crawld.robots.NAO" and area(m) in ("core", "daemon", "link", "telemetry"):
             wrong.append(f"{m}:{line} names the NAO: take the robot as an argument")
     return wrong
@@ -78,15 +85,24 @@ def test_a_crossing_import_is_caught():
     assert seam_violations([("crawld.core.cpg", "crawld.robots.nao.joints.LIMBS", 1)])
     assert seam_violations([("crawld.core.cpg", "crawld.daemon.loop.Ticker", 1)])
     assert seam_violations([("crawld.daemon.controller", "crawld.robots.NAO", 1)])
-    assert seam_violations([("bridges.world", "crawld.robots.nao.kinematics", 1)])
+    assert seam_violations([("bridges.sim.mujoco_world", "crawld.robots.icub.prepare", 1)])
+    assert seam_violations([("crawld.robots.nao.joints", "crawld.robots.icub.joints", 1)])
+    assert seam_violations([("crawld.config.sections", "crawld.robots.available", 1)])
+
+
+def test_the_walk_covers_every_robot_folder():
+    assert {"nao", "icub"} <= set(ROBOT_FOLDERS)
+    walked = {m for m, _, _ in imports()}
+    assert {"crawld.robots.icub", "crawld.robots.icub.prepare"} <= walked
+    assert seam_violations([("bridges.sim.world", "crawld.robots.nao.kinematics", 1)])
     assert seam_violations([("crawld.link.protocol", "crawld.tools.cli", 1)])
-    assert not seam_violations([("bridges.world", "crawld.robots.NAO", 1),
+    assert not seam_violations([("bridges.sim.world", "crawld.robots.NAO", 1),
                                 ("crawld.robots.nao.kinematics", "crawld.core.rotations", 1)])
 
 
 def test_the_walk_sees_function_local_and_relative_imports():
     found = {(m, n) for m, n, _ in imports()}
-    assert ("crawld.daemon.service", "crawld.telemetry.stream") in found  # imported in main()
+    assert ("crawld.daemon.run", "crawld.telemetry.stream") in found  # imported in main()
     assert ("crawld", "crawld.tools.cli.main") not in found  # __main__ is crawld.__main__
     assert ("crawld.__main__", "crawld.tools.cli.main") in found
     assert any(area(m) == "core" for m, _, _ in imports())

@@ -6,18 +6,11 @@ from __future__ import annotations
 
 import json
 
-import pytest
 import zenoh
 
-from crawld.tools.benches import fleetnet
-from crawld.link.zsession import free_port, reply_json
+from crawld.link.zsession import reply_json
 
-from .conftest import Router, wait_for
-
-
-def router_config(path, listen: int, connect: int | None = None) -> str:
-    ep = "tcp/127.0.0.1:{}".format
-    return str(fleetnet.router_config(path, ep(listen), ep(connect) if connect else None))
+from .conftest import wait_for
 
 
 def client(port: int) -> zenoh.Session:
@@ -26,22 +19,9 @@ def client(port: int) -> zenoh.Session:
     return zenoh.open(zenoh.Config.from_json5(json.dumps(conf)))
 
 
-@pytest.fixture
-def routers(tmp_path):
-    a, b = free_port(), free_port()
-    procs = []
-    try:
-        for name, ports in (("a", (a,)), ("b", (b, a))):
-            procs.append(Router(router_config(tmp_path / f"{name}.json5", *ports)))
-            procs[-1].expect(b"READY=1")
-        yield a, b
-    finally:
-        for p in procs:
-            p.stop()
-
-
 def test_an_operator_on_the_lab_router_commands_a_robot_behind_the_robot_hosts_router(routers):
-    a, b = routers
+    lab = routers()
+    a, b = lab.port, routers(connect=lab.endpoint).port
     got = []
     daemon = client(b)  # both routers are listening (READY)
     operator = client(a)

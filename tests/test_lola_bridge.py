@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 
-from bridges import lola
+from bridges.lola import bridge as lola
 from crawld.robots import NAO as robot
 from crawld.link import protocol
 from crawld.config import Config
@@ -84,7 +84,7 @@ def v6(procs, tmp_path, request):
 
 
 def test_frames_map_to_body_order_and_back():
-    from bridges.virtual_lola import sensor_map
+    from bridges.lola.virtual import sensor_map
 
     q = np.arange(len(lola.JOINTS), dtype=float) / 100
     got = lola.parse_frame(sensor_map(q, np.full(len(lola.JOINTS), 0.5)), 0.3)

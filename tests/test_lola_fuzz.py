@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bridges import lola_frames as lola
+from bridges.lola import frames as lola
 from crawld.robots import NAO as robot
 
 from .conftest import wait_for

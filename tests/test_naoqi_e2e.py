@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import qi
 
-from bridges import virtual_naoqi_client as vn
+from bridges.naoqi import virtual_client as vn
 from crawld.robots import NAO as robot
 from crawld.link.zsession import free_port, open_session
 

@@ -6,7 +6,7 @@ import pytest
 
 from bridges.common import Watchdog
 from bridges.shaper import Shaper
-from bridges.naoqi_backends import backoff_s, choose_backend, version_tuple
+from bridges.naoqi.backends import backoff_s, choose_backend, version_tuple
 from crawld.robots import NAO as robot
 from crawld.link import protocol
 

@@ -7,9 +7,11 @@ import numpy as np
 import pytest
 import qi
 
-from bridges import virtual_naoqi_client as vn
-from bridges.virtual_naoqi import CYCLE_S
-from bridges.naoqi_backends import BATTERY_KEY, IMU_KEYS, POSITION_KEYS
+from bridges.naoqi import virtual_client as vn
+from bridges.naoqi.virtual import CYCLE_S
+from bridges.naoqi.backends import BATTERY_KEY, IMU_KEYS, POSITION_KEYS
+from bridges.naoqi.health import KEYS
+from crawld.config import Config
 from crawld.robots import NAO as robot
 from crawld.link.zsession import free_port
 
@@ -78,7 +80,14 @@ def test_memory_serves_the_documented_device_keys(nao):
     q = np.array(values[:robot.n_joints])
     knee = robot.index["LKneePitch"]
     assert q[knee] == pytest.approx(robot.crawl()[knee], abs=1e-3)
-    assert values[-1] == pytest.approx(0.9) and values[robot.n_joints + 8] == pytest.approx(-9.81)
+    # the battery model's charge (sim.battery_charge at start, drained by the base load)
+    assert values[-1] == pytest.approx(Config().sim.battery_charge, abs=1e-3)
+    assert values[robot.n_joints + 8] == pytest.approx(-9.81)
+    health = dict(zip(KEYS, mem.getListData(KEYS)))  # every joint's, in one call
+    knee_key = "Device/SubDeviceList/LKneePitch/Temperature/Sensor/"
+    assert health[knee_key + "Value"] == pytest.approx(Config().sim.ambient_c)  # no load: cool
+    assert health[knee_key + "Status"] == 0
+    assert health["Device/SubDeviceList/Battery/Current/Sensor/Value"] < 0  # discharging
     assert mem.getData("RobotConfig/Body/BaseVersion") == "V5.0"
     with pytest.raises(RuntimeError, match="data not found"):
         mem.getData("Device/SubDeviceList/Nothing/Here")

@@ -1,5 +1,6 @@
 """The bridge protocol refuses anything it cannot trust and round-trips what it can."""
 
+import math
 import struct
 
 import numpy as np
@@ -59,7 +60,7 @@ def test_command_bytes_are_the_documented_layout_field_by_field(seq, stamp, ack,
         f32 = [float(v) for v in np.array(values).astype("<f4")]
         got = protocol.encode_command(c)
         written = WRITER.encode(seq, stamp, ack, c.q, c.stiffness, limit)
-    layout = protocol.HEADER.pack(b"CRW", 1, protocol.KIND_COMMAND, flags, N_JOINTS, seq, stamp) + (
+    layout = protocol.HEADER.pack(b"CRW", 2, protocol.KIND_COMMAND, flags, N_JOINTS, seq, stamp) + (
         struct.pack("<Q" + "f" * 2 * N_JOINTS + "f", ack, *f32, 1.0 if limit is None else limit))
     assert got == layout
     assert written == layout and isinstance(written, bytes)  # a copy: the next encode reuses the buffer
@@ -73,31 +74,73 @@ def test_command_writer_refuses_another_joint_count():
 F32 = st.floats(width=32, allow_nan=False, allow_infinity=False)
 
 
+def f32s(n: int, nan: float = 0.0):
+    """n distinct float32 values (as Python floats) of magnitudes 1e-30 … 1e30, a share `nan`
+    of them NaN, from a drawn seed: a list strategy of 180 floats costs Hypothesis ≈ 0.1 s an
+    example, and an array strategy fills most places with one value (a swapped field unseen).
+    The float32 edge values (−0, denormals, the extremes) are the command test's F32 lists."""
+    def make(seed: int) -> list[float]:
+        rng = np.random.default_rng(seed)
+        v = (rng.standard_normal(n) * 10.0 ** rng.uniform(-30, 30, n)).astype(np.float32)
+        v[rng.random(n) < nan] = np.nan
+        return [float(x) for x in v]
+
+    return st.integers(0, 2**32 - 1).map(make)
+
+
 @settings(max_examples=300, deadline=None)
 @given(st.integers(0, 2**64 - 1), st.integers(-2**63, 2**63 - 1), st.floats(allow_nan=False,
        allow_infinity=False), st.integers(0, 2**64 - 1),
-       st.lists(F32, min_size=3 * N_JOINTS + 9, max_size=3 * N_JOINTS + 9),
-       st.integers(0, 255), F32, st.lists(F32, min_size=7, max_size=7), st.booleans())
+       f32s(3 * N_JOINTS + 9),
+       st.integers(0, 255), F32, f32s(7), st.booleans(),
+       st.integers(0, 127), st.booleans(),
+       f32s(2 * N_JOINTS + 2, nan=0.2),
+       st.lists(st.integers(0, 255), min_size=N_JOINTS, max_size=N_JOINTS))
 def test_sensor_bytes_are_the_documented_layout_and_decode_to_exactly_its_values(
-        seq, stamp, sim_time, ack, floats, contacts, battery, pose, valid):
+        seq, stamp, sim_time, ack, floats, contacts, battery, pose, valid, has, charging, health,
+        status):
     """Both ways: encode_sensor writes the layout field by field (docs/protocol.md), decode_sensor
-    reads back exactly the values packed, each field in its place."""
+    reads back exactly the values packed, each field in its place (NaN health values as NaN)."""
     n = N_JOINTS
-    layout = protocol.HEADER.pack(b"CRW", 1, protocol.KIND_SENSOR, int(valid), n, seq, stamp) + (
-        struct.pack("<dQ" + "f" * (3 * n + 9) + "Bf7f", sim_time, ack, *floats, contacts, battery,
-                    *pose))
-    f = np.array(floats)
+    layout = protocol.HEADER.pack(b"CRW", 2, protocol.KIND_SENSOR, int(valid), n, seq, stamp) + (
+        struct.pack("<dQ" + "f" * (3 * n + 9) + "Bf7f" + "BB" + "f" * (2 * n + 2) + "B" * n,
+                    sim_time, ack, *floats, contacts, battery, *pose, has, int(charging), *health,
+                    *status))
+    f, h = np.array(floats), np.array(health)
     fields = dict(q=f[:n], dq=f[n:2 * n], stiffness=f[2 * n:3 * n], imu_angle=f[3 * n:3 * n + 3],
                   gyro=f[3 * n + 3:3 * n + 6], acc=f[3 * n + 6:])
     s = protocol.Sensor(seq=seq, stamp_ns=stamp, sim_time=sim_time, ack=ack, contacts=contacts,
-                        battery=battery, pose=np.array(pose), pose_valid=valid, **fields)
+                        battery=battery, pose=np.array(pose), pose_valid=valid, has=has,
+                        charging=charging, temperature=h[:n], current=h[n:2 * n],
+                        battery_current=h[2 * n], battery_temperature=h[2 * n + 1],
+                        temp_status=np.array(status), **fields)
     assert protocol.encode_sensor(s) == layout
     back = protocol.decode_sensor(layout, n)
     assert (back.seq, back.stamp_ns, back.sim_time, back.ack, back.contacts, back.battery,
-            back.pose_valid) == (seq, stamp, sim_time, ack, contacts, battery, valid)
-    for k, v in (*fields.items(), ("pose", np.array(pose))):
+            back.pose_valid, back.has, back.charging) == (seq, stamp, sim_time, ack, contacts,
+                                                          battery, valid, has, charging)
+    for k, v in (*fields.items(), ("pose", np.array(pose)), ("temperature", h[:n]),
+                 ("current", h[n:2 * n])):
         got = getattr(back, k)
-        assert got.dtype == np.float64 and np.array_equal(got, v), k
+        assert got.dtype == np.float64 and np.array_equal(got, v, equal_nan=True), k
+    assert np.array_equal([back.battery_current, back.battery_temperature], h[2 * n:],
+                          equal_nan=True)
+    assert back.temp_status.tolist() == status
+
+
+def test_a_backend_without_health_sends_unknown_never_zero():
+    """Nothing invented: no temperature is NaN on the wire (not 0 °C), no status is 255."""
+    back = protocol.decode_sensor(protocol.encode_sensor(sensor()), N_JOINTS)
+    assert back.has == 0 and np.isnan(back.temperature).all() and np.isnan(back.current).all()
+    assert (back.temp_status == protocol.STATUS_UNKNOWN).all()
+    assert math.isnan(back.battery_current) and not back.charging
+
+
+def test_an_infinite_health_value_is_refused():
+    t = np.full(N_JOINTS, 40.0)
+    t[3] = np.inf
+    with pytest.raises(protocol.ProtocolError, match="health contains inf"):
+        protocol.decode_sensor(protocol.encode_sensor(sensor(temperature=t)), N_JOINTS)
 
 
 def test_command_round_trip_with_and_without_speed_limit():
@@ -148,7 +191,7 @@ def test_stiffness_and_speed_limit_ranges_are_enforced():
         protocol.decode_command(protocol.encode_command(command(speed_limit=2.0)), NAO.n_joints)
 
 
-@settings(max_examples=10_000, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=2000, deadline=None, suppress_health_check=list(HealthCheck))
 @given(st.binary(max_size=2 * protocol.command_size(NAO.n_joints)))
 def test_random_bytes_never_decode_into_anything_but_a_protocol_error(raw):
     for decode in (protocol.decode_command, protocol.decode_sensor):

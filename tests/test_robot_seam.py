@@ -123,7 +123,8 @@ def test_a_robot_folder_whose_tables_do_not_fit_is_refused_by_name():
 
 def test_config_names_the_robot_models_it_knows():
     assert Config().robot.model == "nao"
-    with pytest.raises(ConfigError, match=r"robot\.model.*allowed: nao"):
-        load(sets=["robot.model=icub"])
-    with pytest.raises(ValueError, match="robot model 'icub': allowed: nao"):
-        robots.get("icub")
+    assert load(sets=["robot.model=icub"]).robot.model == "icub"
+    with pytest.raises(ConfigError, match=r"robot\.model.*allowed: icub, nao"):
+        load(sets=["robot.model=pepper"])
+    with pytest.raises(ValueError, match="robot model 'pepper': allowed: icub, nao"):
+        robots.get("pepper")

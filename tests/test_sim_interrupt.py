@@ -11,6 +11,8 @@ import subprocess
 
 import pytest
 
+from crawld.config import Config
+
 from .conftest import wait_for
 from .test_telemetry_recording import RERUN
 
@@ -45,7 +47,8 @@ def test_interrupted_sim_prints_the_summary_so_far_and_leaves_a_valid_rrd(procs,
              what="ticks in the recording")
     bridge = wait_for(lambda: _children(sim.p.pid), timeout=10, what="the bridge child")
     os.killpg(sim.p.pid, sig) if group else sim.p.send_signal(sig)
-    out, _ = sim.p.communicate(timeout=60)
+    sim.p.wait(timeout=60)
+    out = sim.output()
     assert sim.p.returncode == 128 + sig, out
     assert "Traceback" not in out, out
     res = json.loads(next(line for line in reversed(out.splitlines()) if line.startswith("{")))
@@ -55,3 +58,29 @@ def test_interrupted_sim_prints_the_summary_so_far_and_leaves_a_valid_rrd(procs,
     r = subprocess.run([RERUN, "rrd", "verify", str(rrd)], capture_output=True, text=True,
                        timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def _policies(pid: int) -> set[int]:
+    """The scheduling policy of every thread of process pid."""
+    return {os.sched_getscheduler(int(t)) for t in os.listdir(f"/proc/{pid}/task")}
+
+
+@pytest.mark.parametrize("link, realtime", [("inproc", False), ("zenoh", False),
+                                            ("zenoh", True)])
+def test_only_a_realtime_sim_runs_its_loop_sched_fifo(procs, tmp_path, link, realtime):
+    # a lockstep sim never waits on the clock (on the inproc link its physics runs in the loop):
+    # as SCHED_FIFO it took whole cores from every other process beside it
+    rrd = tmp_path / "run.rrd"
+    sim = procs("sim", "--link", link, "--seconds", "600", "--rerun", f"save={rrd}",
+                *(["--realtime"] if realtime else []))
+    size0 = wait_for(lambda: rrd.exists() and rrd.stat().st_size, timeout=120, every=0.1,
+                     what="the recording")
+    wait_for(lambda: rrd.stat().st_size > size0 + 300_000, timeout=120, every=0.1,
+             what="ticks in the recording: the loop runs")
+    loop = os.sched_getscheduler(sim.p.pid)  # the main thread runs the loop
+    if not realtime:
+        assert _policies(sim.p.pid) == {os.SCHED_OTHER}
+    elif loop == os.SCHED_FIFO:
+        assert os.sched_getparam(sim.p.pid).sched_priority == Config().loop.rt_priority
+    else:
+        pytest.skip("SCHED_FIFO refused on this machine: nothing to compare")

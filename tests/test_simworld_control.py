@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bridges.sim import make_world
-from bridges.world import World, crawl_posture_vector
+from bridges.sim.bridge import make_world
+from bridges.sim.world import World, crawl_posture_vector
 from crawld.robots import NAO as robot
 from crawld.config import Config
 
@@ -164,7 +164,7 @@ def test_mujoco_torso_velocity_is_mj_object_velocity_bit_for_bit():
     the maths): it must stay what mj_objectVelocity returns, through a push and a crawl."""
     import mujoco
 
-    from bridges.world import imu_velocity
+    from bridges.sim.world import imu_velocity
 
     w = make_world("mujoco", Config(), seed=0)
     try:
@@ -178,6 +178,6 @@ def test_mujoco_torso_velocity_is_mj_object_velocity_bit_for_bit():
             w.step(0.01)
             pos, _, r, v = w._base_state()
             mujoco.mj_objectVelocity(w.model, w.data, mujoco.mjtObj.mjOBJ_XBODY, 1, vel, 0)
-            assert v == imu_velocity(pos, r, pos, vel[3:].tolist(), vel[:3].tolist())
+            assert v == imu_velocity(pos, r, pos, vel[3:].tolist(), vel[:3].tolist(), w.imu_offset)
     finally:
         w.close()

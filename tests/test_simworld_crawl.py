@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from bridges.simworld import SimWorld
+from bridges.sim.pybullet_world import SimWorld
 from crawld.robots import NAO as robot
 from crawld.tools.benches.sim import open_loop_crawl
 from crawld.config import Config

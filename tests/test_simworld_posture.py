@@ -9,8 +9,8 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from bridges.sim import make_world
-from bridges.simworld import SimWorld, crawl_posture_vector
+from bridges.sim.bridge import make_world
+from bridges.sim.pybullet_world import SimWorld, crawl_posture_vector
 from crawld.robots import NAO as robot
 from crawld.config import Config
 from crawld.robots.nao.posture import CRAWL_LEFT, HEAD

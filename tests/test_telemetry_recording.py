@@ -259,3 +259,32 @@ def stop_viewer(viewer: subprocess.Popen | None) -> None:
     if viewer is not None:
         os.killpg(viewer.pid, signal.SIGKILL)
         viewer.wait()
+
+
+def test_joint_temperatures_are_plotted_at_10_hz_of_robot_time_with_unknown_as_nan(tmp_path):
+    """Rerun plots the temperatures (issue 30): one series per joint, at most every
+    TEMPERATURE_S of robot time (the state rate or lower), a joint without a reading NaN."""
+    path = tmp_path / "hot.rrd"
+    tel = Telemetry(f"save={path}", TelemetryConfig(urdf=MINI_URDF, batch=32, save_batch=32))
+    knee, shoulder = nao.index["LKneePitch"], nao.index["RShoulderPitch"]
+    src = []
+    for rec in synthetic_records(250):  # 2.5 s at 100 Hz
+        temp = np.full(nao.n_joints, 40.0)
+        temp[knee] = 50.0 + rec.t  # heating 1 °C/s
+        temp[shoulder] = math.nan  # no sensor
+        rec.temperature = temp
+        src.append(rec)
+        tel.log(rec)
+    tel.close()
+    assert tel.errors == 0 and verify(path).returncode == 0
+    got = read(path, [tm.TEMPERATURE])[tm.TEMPERATURE]
+    assert got.v.shape == (25, nao.n_joints)  # 2.5 s at 10 Hz, every joint
+    np.testing.assert_array_equal(got.tick, np.arange(0, 250, 10))
+    np.testing.assert_allclose(got.v[:, knee], [50.0 + src[k].t for k in got.tick])
+    assert np.isnan(got.v[:, shoulder]).all() and (got.v[:, 0] == 40.0).all()
+
+
+def test_a_robot_without_temperatures_records_none(tmp_path):
+    path = tmp_path / "cool.rrd"
+    record(path, 50)  # synthetic records carry no temperature
+    assert tm.TEMPERATURE not in read(path, [tm.TEMPERATURE])

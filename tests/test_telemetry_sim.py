@@ -61,3 +61,16 @@ def test_report_on_the_sim_recording_writes_four_figures_with_content(sim_record
         w, h, ink, sd = plotted(p)
         assert w >= 400 and h >= 300 and ink > 0.02, p.name
     assert (out / "summary.md").exists()
+
+
+def test_the_daemon_records_the_simulated_joint_temperatures_at_up_to_ten_hz(sim_recording):
+    path, res = sim_recording
+    temp = read(path, [tm.TEMPERATURE])[tm.TEMPERATURE]
+    from crawld.robots import NAO
+
+    assert temp.v.shape[1] == NAO.n_joints and np.isfinite(temp.v).all()  # the sim has them all
+    gap = float(np.median(np.diff(temp.t)))  # 10 Hz of robot time, on the logged ticks
+    assert 0.1 - 1e-9 <= gap <= 0.1 + DECIMATION * 0.01 + 1e-9, gap
+    peak = res["protect"]["peak_temperature_c"]
+    hottest = max(peak, key=peak.get)  # the recording ends where the summary's peak is
+    assert abs(temp.v[:, NAO.index[hottest]].max() - peak[hottest]) < 0.5, (hottest, peak[hottest])

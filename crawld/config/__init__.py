@@ -11,10 +11,11 @@ from pathlib import Path
 
 from pydantic import BaseModel, ValidationError
 
+from crawld.config.links import BridgeConfig, LolaConfig, NaoqiConfig, SimConfig  # noqa: F401
 from crawld.config.sections import (  # noqa: F401  (the sections are crawld.config's names)
-    BridgeConfig, CommandConfig, CpgConfig, DaemonConfig, ExtendedConfig, FeedbackConfig,
-    GripConfig, ImuConfig, LolaConfig, LoopConfig, NaoqiConfig, RobotConfig, SafetyConfig,
-    SimConfig, TelemetryConfig, TurnConfig, ZenohConfig, _Section)
+    CommandConfig, CpgConfig, DaemonConfig, ExtendedConfig, FeedbackConfig, GripConfig,
+    ImuConfig, LoopConfig, ProtectConfig, RobotConfig, Ros2Config, SafetyConfig, TelemetryConfig,
+    TurnConfig, ZenohConfig, _Section, robot_defaults, robot_models)
 
 
 class Config(_Section):
@@ -35,6 +36,8 @@ class Config(_Section):
     lola: LolaConfig = LolaConfig()
     zenoh: ZenohConfig = ZenohConfig()
     telemetry: TelemetryConfig = TelemetryConfig()
+    ros2: Ros2Config = Ros2Config()
+    protect: ProtectConfig = ProtectConfig()
 
 
 class ConfigError(ValueError):
@@ -99,8 +102,17 @@ def apply_set(data: dict, assignment: str) -> None:
     node[parts[-1]] = parse_value(text.strip())
 
 
+def layered(base: dict, top: dict) -> dict:
+    """base with top's keys laid over it, section by section (top wins)."""
+    out = dict(base)
+    for k, v in top.items():
+        out[k] = layered(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
 def load(path: str | Path | None = None, sets: list[str] | tuple = ()) -> Config:
-    """Effective config: defaults ← TOML file ← --set overrides. Raises ConfigError."""
+    """Effective config: defaults ← the robot model's own (robot.model's defaults.toml, as
+    the file and --set choose the model) ← TOML file ← --set overrides. Raises ConfigError."""
     data: dict = {}
     if path:
         try:
@@ -111,6 +123,9 @@ def load(path: str | Path | None = None, sets: list[str] | tuple = ()) -> Config
             raise ConfigError([f"{path}: not valid TOML: {e}"]) from None
     for s in sets:
         apply_set(data, s)
+    model = data.get("robot", {}).get("model", "nao") if isinstance(data.get("robot"), dict) else "nao"
+    if isinstance(model, str) and model in robot_models():
+        data = layered(robot_defaults(model), data)
     try:
         return Config.model_validate(data)
     except ValidationError as e:
@@ -121,4 +136,4 @@ def to_toml(cfg: Config) -> str:
     """The effective config as TOML (what `crawld config show` prints)."""
     import tomli_w
 
-    return tomli_w.dumps(cfg.model_dump())
+    return tomli_w.dumps(cfg.model_dump(exclude_none=True))  # TOML has no null: unset is None

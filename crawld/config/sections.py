@@ -4,6 +4,8 @@ default, its range and the equation or reason behind it (config/default.toml res
 from __future__ import annotations
 
 import math
+import tomllib
+from pathlib import Path
 from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
@@ -22,10 +24,26 @@ class RobotConfig(_Section):
     @field_validator("model")
     @classmethod
     def _known_model(cls, v: str) -> str:
-        from crawld import robots  # the robot folders, listed when asked (no import cycle)
-        if v not in robots.available():
-            raise ValueError(f"allowed: {', '.join(robots.available())}")
+        if v not in robot_models():
+            raise ValueError(f"allowed: {', '.join(robot_models())}")
         return v
+
+
+ROBOTS_DIR = Path(__file__).resolve().parent.parent / "robots"
+
+
+def robot_models() -> list[str]:
+    """The robot folders shipped with crawld (crawld/robots/<name>/__init__.py), read from the
+    file tree: the config names them without importing the robots package (which imports the
+    core, which imports the config)."""
+    return sorted(p.name for p in ROBOTS_DIR.iterdir() if (p / "__init__.py").is_file())
+
+
+def robot_defaults(model: str) -> dict:
+    """The robot folder's own config defaults (crawld/robots/<model>/defaults.toml, if any): a
+    TOML of sections and keys like config/default.toml, laid under the user's file and --set."""
+    f = ROBOTS_DIR / model / "defaults.toml"
+    return tomllib.loads(f.read_text()) if f.is_file() else {}
 
 
 class CpgConfig(_Section):
@@ -104,17 +122,21 @@ class TurnConfig(_Section):
     method: Literal["hiproll", "stride", "both"] = "hiproll"
     diff_max: float = Field(0.1, ge=0.02, le=0.2, description="eq 9: |Al − Ar| at |turn| = 1")
     stride_gain: float = Field(0.4, ge=0, le=1, description="stride shortening at |turn| = 1")
-    # yaw-rate set-point at |turn| = 1, °/s, by speed: [[speed, °/s], ...] interpolated
-    # (measured reachable with docs/gait.md's tracking runs); a single number = every speed.
+    # yaw-rate set-point at |turn| = 1, °/s, by speed: [[speed, °/s], ...] interpolated; a single
+    # number = every speed. At most 80 % of the worst seed's measured reach (the effort pinned at
+    # its bound, docs/gait.md "Reach") and of what the tracking runs verified.
     max_rate_dps: float | list[tuple[float, float]] = Field(
-        [(0.3, 0.6), (0.5, 2.0), (1.3, 2.0), (1.6, 1.5)], description="°/s at |turn| = 1 by speed")
+        [(0.3, 0.6), (0.4, 1.3), (0.45, 1.2), (0.5, 2.0), (1.3, 2.0), (1.6, 1.5)],
+        description="°/s at |turn| = 1 by speed")
     kp: float = Field(0.35, ge=0, le=10, description="effort per ° of heading error")
     # the feedback gains kp, ki times this, by speed: [[speed, factor], ...] interpolated, or one
     # number (every speed); the set-point feed-forward kff is not scaled
     # (speed 1.6 lurches: its cycle-mean heading jumps ±5° cycle to cycle, and the full gains
-    # chase that; 0.6 there halves the tracking misses, docs/gait.md)
+    # chase that; 0.6 there halves the tracking misses, docs/gait.md; at 1.1–1.15 the full gains
+    # break into a limit cycle, the effort bang-bang between its bounds and the rate 23 % short)
     gain_by_speed: float | list[tuple[float, float]] = Field(
-        [(1.3, 1.0), (1.6, 0.6)], description="factor on kp and ki by speed")
+        [(1.05, 1.0), (1.1, 0.6), (1.15, 0.6), (1.2, 1.0), (1.3, 1.0), (1.6, 0.6)],
+        description="factor on kp and ki by speed")
     ki: float = Field(0.1, ge=0, le=10, description="effort per °·s of heading error")
     kff: float = Field(0.3, ge=0, le=10, description="effort per °/s of set-point")
     lead_deg: float = Field(10.0, gt=0, le=90, description="the reference leads the heading by "
@@ -125,7 +147,7 @@ class TurnConfig(_Section):
                               "adds beyond hip roll, 0 = hip roll only")
     # below this speed stride asymmetry turns the crawl right whatever its side (open-loop
     # table in docs/gait.md): the loop steers by hip roll alone there
-    stride_min_speed: float = Field(0.45, ge=0, le=10, description="no stride steering below")
+    stride_min_speed: float = Field(0.5, ge=0, le=10, description="no stride steering below")
     # where neither hip roll nor stride steers (the slow crawl) or the lurch drowns them (1.6):
     # the arms sweep sideways in stance, ShoulderRoll += sweep·x on both arms in the same sense
     # (extended.joint_targets); rad at |effort| = 1 by speed, [[speed, rad], ...] interpolated,
@@ -133,6 +155,11 @@ class TurnConfig(_Section):
     sweep_max: float | list[tuple[float, float]] = Field(
         [(0.45, 0.05), (0.5, 0.0), (1.5, 0.0), (1.6, 0.01)],
         description="ShoulderRoll sweep at |effort| = 1 by speed, rad")
+
+    # steering_saturated (status, sim summary) judges the last this-many seconds of steady
+    # steering at one set-point (crawld.core.saturation): at 20 s, a 40 s run's second half
+    saturation_window_s: float = Field(20.0, ge=2, le=600, description="steering_saturated "
+                                       "judges this much steady steering, s")
 
     @model_validator(mode="after")
     def _curves(self):
@@ -234,6 +261,8 @@ class DaemonConfig(_Section):
                            "hands and knees (robot.getup), s")
     state_hz: float = Field(20.0, ge=1, le=200, description="rate of crawl/{robot}/state")
     autostart: bool = Field(False, description="start crawling once the bridge is up")
+    jit: bool = Field(True, description="numba-compiled kernels; false: the same kernels "
+                      "interpreted, without numba's LLVM in memory (crawld.core.jit)")
 
 
 class SafetyConfig(_Section):
@@ -249,59 +278,25 @@ class SafetyConfig(_Section):
     contact_fall: bool = Field(True, description="torso/head on the ground counts as a fall")
 
 
-class BridgeConfig(_Section):
-    watchdog_ms: float = Field(100.0, ge=5, le=60000)
-    relax_after_s: float = Field(2.0, ge=0, le=600)
-    relax_ramp_s: float = Field(1.0, gt=0, le=60)
 
 
-class SimConfig(_Section):
-    physics_hz: float = Field(500.0, ge=100, le=5000)
-    control_hz: float = Field(100.0, ge=10, le=1000)
-    friction: float = Field(1.0, ge=0, le=10)
-    kp: float = Field(0.3, gt=0, le=10, description="PyBullet position gain")
-    kd: float = Field(1.0, ge=0, le=10, description="PyBullet velocity gain")
-    settle_s: float = Field(1.0, ge=0, le=30)
-    seed: int = Field(0, ge=0)
-    solver_iterations: int = Field(20, ge=1, le=500, description="PyBullet constraint solver")
-    contact_stiffness: float = Field(3e4, gt=0, le=1e7, description="N/m, hand/knee pads")
-    contact_damping: float = Field(300.0, gt=0, le=1e5, description="N·s/m")
-    spawn_jitter: float = Field(0.01, ge=0, le=0.2, description="± rad on spawn joints, by seed")
-    # A MEMS gyro's turn-on bias and white noise (docs/gait.md "Heading"): every axis gets the
-    # bias, each sample N(0, noise); the gyro reads the mean rate over the control period.
-    gyro_bias_dps: float = Field(0.2, ge=-10, le=10, description="gyro bias, °/s, every axis")
-    gyro_noise_dps: float = Field(0.05, ge=0, le=10, description="gyro noise, °/s rms per sample")
+class ProtectConfig(_Section):
+    """The daemon's protection (crawld/core/protect.py): below the robot's own thresholds."""
+    warn_c: float = Field(60.0, ge=0, le=150, description="hottest joint shown, °C")
+    slow_c: float = Field(65.0, ge=0, le=150, description="cadence reduced from here, °C")
+    rest_c: float = Field(70.0, ge=0, le=150, description="controlled rest, then fault, °C")
+    resume_c: float = Field(55.0, ge=0, le=150, description="start allowed below this, °C")
+    hysteresis_c: float = Field(2.0, ge=0, le=20, description="a state is left this far below")
+    slow_min: float = Field(0.4, gt=0, le=1, description="speed multiplier at rest_c")
+    battery_rest: float = Field(0.1, ge=0, le=1, description="charge below this → rest")
+
+    @model_validator(mode="after")
+    def _order(self):
+        if not self.resume_c < self.warn_c <= self.slow_c < self.rest_c:
+            raise ValueError("need protect.resume_c < warn_c <= slow_c < rest_c")
+        return self
 
 
-class NaoqiConfig(_Section):
-    url: str = Field("tcp://127.0.0.1:9559", pattern=r"^tcps?://[^\s:/]+:\d{1,5}$",
-                     description="tcp://HOST:9559, or tcps://HOST:9503 (NAOqi 2.9)")
-    backend: Literal["auto", "almotion", "dcm"] = "auto"
-    user: str = ""
-    password: str = ""
-    rate_hz: float = Field(50.0, ge=1, le=200)
-    dcm_delay_ms: float = Field(20.0, ge=0, le=1000)
-    stiffness_ramp_s: float = Field(1.0, gt=0, le=30, description="stiffness 0 → 1 takes this long")
-    manage_autonomous_life: bool = False
-    disable_fall_manager: bool = False
-    fraction_max_speed: float = Field(0.5, gt=0, le=1,
-                                      description="setAngles speed when a command has no limit")
-    start_interp_s: float = Field(1.0, gt=0, le=30, description="first motion: measured → command")
-    call_timeout_ms: float = Field(500.0, ge=10, le=10000, description="NAOqi call deadline")
-    reconnect_min_s: float = Field(0.5, gt=0, le=60, description="first reconnection delay")
-    reconnect_max_s: float = Field(5.0, gt=0, le=600, description="delay doubles up to this")
-
-
-class LolaConfig(_Section):
-    """NAO V6 through LoLA (bridges/lola.py): one MessagePack frame every 12 ms each way."""
-    socket: str = Field("/tmp/robocup", min_length=1, description="LoLA's Unix socket")
-    stiffness_ramp_s: float = Field(1.0, gt=0, le=30, description="stiffness 0 → 1 takes this long")
-    start_interp_s: float = Field(1.0, gt=0, le=30, description="first motion: measured → command")
-    frame_timeout_ms: float = Field(100.0, ge=20, le=10000,
-                                    description="no frame this long: LoLA lost, reconnect")
-    reconnect_min_s: float = Field(0.5, gt=0, le=60, description="first reconnection delay")
-    reconnect_max_s: float = Field(5.0, gt=0, le=600, description="delay doubles up to this")
-    fsr_contact_kg: float = Field(0.3, ge=0, le=10, description="a foot's FSR sum above this: contact")
 
 
 class ZenohConfig(_Section):
@@ -339,3 +334,11 @@ class TelemetryConfig(_Section):
         "chunk in memory (grows); none: no footer")
     serve_memory_mb: int = Field(16, ge=1, le=65536, description="--rerun serve: MiB of the "
                                  "run the gRPC server keeps for late viewers (oldest dropped)")
+
+
+class Ros2Config(_Section):
+    """`crawld ros2`, the ROS 2 gateway (crawld/ros2/, docs/ros2.md)."""
+
+    # ros2_control's diff_drive_controller stops the base after 0.5 s without cmd_vel
+    cmd_timeout_s: float = Field(0.5, gt=0, le=60, description="no cmd_vel this long: vx 0, "
+                                 "wz 0, s")

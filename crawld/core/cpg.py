@@ -38,7 +38,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from crawld.core.jit import ENABLED as _JIT, njit
 
 from crawld.core import gaits
 from crawld.config import CpgConfig, FeedbackConfig
@@ -125,6 +125,10 @@ def integrate(x, y, steps, dt, a, b, c, mu, omega_stance, omega_swing, kx, ky,
         if not (math.isfinite(x[i]) and math.isfinite(y[i])):
             return NOT_FINITE
     return OK
+
+
+if not _JIT:  # interpreted (daemon.jit = false): the same steps on Python floats, far faster
+    from crawld.core.cpg_plain import integrate  # noqa: F811
 
 
 def _vec4(name: str, v) -> np.ndarray:

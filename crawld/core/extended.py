@@ -1,7 +1,9 @@
 """The extended NAO CPG architecture (Fig 4 right, §II-D): the four cells → every joint. Pure.
 
 ShoulderPitch / HipPitch follow their cell's x (x = +1 limb forward; on NAO a lower pitch
-moves the hand / knee forward). ShoulderRoll and HipRoll are driven by their main joint's
+moves the hand / knee forward). The map is written in NAO's joint senses; a robot whose joint
+turns the other way (iCub: a higher hip pitch moves the knee forward) says so in its
+role_sign, which multiplies that joint's displacement from the posture (×1 changes nothing). ShoulderRoll and HipRoll are driven by their main joint's
 cell through a phase relation (config `*_roll_phase`). The elbow follows the Gaussian of eq 8
 in the cell's y, so the hand lifts in swing; the same Gaussian in the leg cell's y abducts
 HipRoll and folds KneePitch (`knee_lift_*`), so the knee pad leaves the floor in swing instead
@@ -67,22 +69,24 @@ def joint_targets(
     per unit x on both arms in the same sense (+ = left), so the hands sweep sideways in stance
     and turn the body (the steering loop's actuator in the slow crawl, crawld.core.turning)."""
     q = posture.copy()
-    m = robot.map_index
+    m, g = robot.map_index, robot.role_sign  # g: each joint's sense against NAO's (±1)
     sp, hp, er = m[SHOULDER_PITCH], m[HIP_PITCH], m[ELBOW_ROLL]
     sr, hr, kp = m[SHOULDER_ROLL], m[HIP_ROLL], m[KNEE_PITCH]
+    gsp, ghp, ger = g[SHOULDER_PITCH], g[HIP_PITCH], g[ELBOW_ROLL]
+    gsr, ghr, gkp = g[SHOULDER_ROLL], g[HIP_ROLL], g[KNEE_PITCH]
     k = np.asarray(stride, dtype=float)
-    q[sp] = posture[sp] - cfg.shoulder_amp * k * x[ARM]
-    q[hp] = posture[hp] - cfg.hip_amp * k * x[LEG]
+    q[sp] = posture[sp] + gsp * -(cfg.shoulder_amp * k * x[ARM])
+    q[hp] = posture[hp] + ghp * -(cfg.hip_amp * k * x[LEG])
     lift = cfg.elbow_gain * elbow_gaussian(y[ARM], omega_swing, mu, cfg.gamma, cfg.tau)
-    q[er] = posture[er] - SIDE * lift  # L bends negative, R positive
-    q[sr] = posture[sr] + SIDE * cfg.shoulder_roll_amp * roll_signal(
-        x[ARM], y[ARM], cfg.shoulder_roll_phase, mu) + sweep * x[ARM] / math.sqrt(mu)
+    q[er] = posture[er] + ger * -(SIDE * lift)  # NAO: L bends negative, R positive
+    q[sr] = posture[sr] + gsr * (SIDE * cfg.shoulder_roll_amp * roll_signal(
+        x[ARM], y[ARM], cfg.shoulder_roll_phase, mu)) + gsr * (sweep * x[ARM] / math.sqrt(mu))
     a = np.array([cfg.hip_roll_amp if al is None else al, cfg.hip_roll_amp if ar is None else ar])
-    q[hr] = posture[hr] + SIDE * a * roll_signal(x[LEG], y[LEG], cfg.hip_roll_phase, mu)
+    q[hr] = posture[hr] + ghr * (SIDE * a * roll_signal(x[LEG], y[LEG], cfg.hip_roll_phase, mu))
     if cfg.knee_lift_roll or cfg.knee_lift_knee:
         knee = knee_lift(y[LEG], omega_swing, mu, cfg.knee_lift_tau)
-        q[hr] += SIDE * cfg.knee_lift_roll * knee  # abduct: outward on both sides
-        q[kp] += cfg.knee_lift_knee * knee  # shin folded up (HipPitch left alone:
+        q[hr] += ghr * (SIDE * cfg.knee_lift_roll * knee)  # abduct: outward on both sides
+        q[kp] += gkp * (cfg.knee_lift_knee * knee)  # shin folded up (HipPitch left alone:
         # measured_x reads it back as the leg cell's x for eq 7)
     return robot.clip(q)
 
@@ -100,6 +104,7 @@ def measured_x(robot, q_meas: np.ndarray, posture: np.ndarray, cfg: ExtendedConf
     "x_i obtained via the angle sensor")."""
     k = np.asarray(stride, dtype=float)
     sp, hp = robot.map_index[SHOULDER_PITCH], robot.map_index[HIP_PITCH]
-    xa = (posture[sp] - q_meas[sp]) / np.maximum(cfg.shoulder_amp * k, 1e-6)
-    xl = (posture[hp] - q_meas[hp]) / np.maximum(cfg.hip_amp * k, 1e-6)
+    g = robot.role_sign
+    xa = g[SHOULDER_PITCH] * (posture[sp] - q_meas[sp]) / np.maximum(cfg.shoulder_amp * k, 1e-6)
+    xl = g[HIP_PITCH] * (posture[hp] - q_meas[hp]) / np.maximum(cfg.hip_amp * k, 1e-6)
     return np.array([xa[0], xa[1], xl[0], xl[1]])

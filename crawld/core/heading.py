@@ -13,10 +13,11 @@ integrates into heading drift: it is estimated while the robot is still (in post
 
 from __future__ import annotations
 
+import logging
 import math
 
 import numpy as np
-from numba import njit
+from crawld.core.jit import njit
 
 from crawld.config import ImuConfig
 
@@ -248,3 +249,16 @@ class HeadingEstimator:
         self.window_s = n * dt
         self.rate_mean = (h - back) / self.window_s if self._filled > 1 else 0.0
         self.heading_mean = mean
+
+
+def calibrated(est: "HeadingEstimator", held_s: float) -> bool:
+    """In the posture, still: has the gyro bias been averaged imu.calibrate_s yet? (A robot
+    that never keeps still goes on after 3 × calibrate_s with the bias it has, and says so.)"""
+    need = est.cfg.calibrate_s
+    if est.still_s >= need:
+        return True
+    if held_s >= 3 * need:
+        logging.getLogger("crawld.controller").warning(
+            "gyro bias from %.1f s still, not %.1f s: the heading will drift", est.still_s, need)
+        return True
+    return False

@@ -31,3 +31,22 @@ def along(q0: np.ndarray, frames, t: float) -> np.ndarray:
         t -= d
         prev = q
     return prev
+
+
+def entry_plan(mode: str, imu_angle, rest, getup, safety_cfg, daemon_cfg):
+    """(kind, [(posture, seconds)]) one entry into `mode` plays, chosen from the IMU angles as
+    they are then (None: no sample yet). resting: "lower" (rest from hands and knees), "prone"
+    (already lying on the belly: rest's last keyframe only), "fallen" (on a side or its back:
+    no motion, relax where it lies). posture: "getup" (lying prone) or ("", None): interpolate
+    to the crawl posture."""
+    from crawld.core import safety
+
+    lying = imu_angle is not None and safety.prone(imu_angle, safety_cfg)
+    if mode == "resting":
+        frames = timed(rest, daemon_cfg.rest_s)
+        if imu_angle is not None and safety.fallen(imu_angle, safety_cfg, lying=True):
+            return "fallen", []
+        return ("prone", frames[-1:]) if lying else ("lower", frames)
+    if mode == "posture" and lying:
+        return "getup", timed(getup, daemon_cfg.getup_s)
+    return "", None

@@ -15,6 +15,22 @@ def slew_step(robot, dt: float, scale: float) -> np.ndarray:
     return robot.velocity * scale * dt
 
 
+class SlewSteps:
+    """slew_step for one robot, computed once per (dt, scale): a few whole periods in practice,
+    bounded anyway (the controller asks every tick)."""
+
+    def __init__(self, robot):
+        self.robot, self._cache = robot, {}
+
+    def __call__(self, dt: float, scale: float) -> np.ndarray:
+        step = self._cache.get((dt, scale))
+        if step is None:
+            if len(self._cache) > 16:
+                self._cache.clear()
+            step = self._cache[(dt, scale)] = slew_step(self.robot, dt, scale)
+        return step
+
+
 def limit(robot, q_new: np.ndarray, q_prev: np.ndarray, max_step: np.ndarray) -> np.ndarray:
     """q_new moved at most max_step from q_prev, then clipped into the robot's joint range.
     (minimum/maximum rather than np.clip: a quarter of the cost on 26 values, every tick.)"""

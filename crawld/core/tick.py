@@ -31,7 +31,7 @@ import inspect
 import math
 
 import numpy as np
-from numba import njit
+from crawld.core.jit import njit
 
 from crawld.config import CpgConfig, ExtendedConfig, FeedbackConfig
 from crawld.core import cpg, extended
@@ -56,9 +56,14 @@ C_STEPS, C_OMEGA_STANCE, C_OMEGA_SWING, C_MEASURE, C_DT, C_A, C_B, C_C, C_F, C_F
 M_OMEGA, M_MU, M_AL, M_AR, M_K_LEFT, M_K_RIGHT, M_SWEEP, M_ENGAGE = range(8)
 
 
-def map_params(cfg: ExtendedConfig) -> np.ndarray:
-    """The extended map's constants as the kernels read them (slots P_*)."""
-    p = np.zeros(11)
+P_SIGN = 11  # p[P_SIGN + row]: the robot's role_sign of map_index row `row` (12 rows)
+
+
+def map_params(cfg: ExtendedConfig, role_sign: np.ndarray | None = None) -> np.ndarray:
+    """The extended map's constants as the kernels read them (slots P_*), and the robot's
+    role_sign (crawld.robots.Robot; default all +1, NAO's senses)."""
+    p = np.zeros(11 + 12)
+    p[P_SIGN:] = 1.0 if role_sign is None else role_sign
     p[P_SHOULDER_AMP], p[P_HIP_AMP] = cfg.shoulder_amp, cfg.hip_amp
     p[P_GAMMA], p[P_TAU], p[P_ELBOW_GAIN] = cfg.gamma, cfg.tau, cfg.elbow_gain
     p[P_SHOULDER_ROLL_AMP] = cfg.shoulder_roll_amp
@@ -107,9 +112,11 @@ def measured_x(q_meas, posture, p, idx, k_left, k_right, out):
     for s in range(2):
         k = k_left if s == 0 else k_right
         j = idx[SHOULDER_PITCH + s]
-        out[s] = (posture[j] - q_meas[j]) / _max(p[P_SHOULDER_AMP] * k, 1e-6)
+        out[s] = p[P_SIGN + SHOULDER_PITCH + s] * (posture[j] - q_meas[j]) / _max(
+            p[P_SHOULDER_AMP] * k, 1e-6)
         j = idx[HIP_PITCH + s]
-        out[2 + s] = (posture[j] - q_meas[j]) / _max(p[P_HIP_AMP] * k, 1e-6)
+        out[2 + s] = p[P_SIGN + HIP_PITCH + s] * (posture[j] - q_meas[j]) / _max(
+            p[P_HIP_AMP] * k, 1e-6)
 
 
 @njit(cache=True)
@@ -131,25 +138,28 @@ def crawl_command(x, y, posture, p, idx, omega, mu, al, ar, k_left, k_right, swe
         k = k_left if s == 0 else k_right
         a = al if s == 0 else ar
         xa, ya, xl, yl = x[s], y[s], x[2 + s], y[2 + s]
+        g = P_SIGN + s  # + role row: the robot's sense of that joint (x 1.0 is exact)
         j = idx[SHOULDER_PITCH + s]
-        out[j] = posture[j] - p[P_SHOULDER_AMP] * k * xa
+        out[j] = posture[j] + p[g + SHOULDER_PITCH] * -(p[P_SHOULDER_AMP] * k * xa)
         j = idx[HIP_PITCH + s]
-        out[j] = posture[j] - p[P_HIP_AMP] * k * xl
+        out[j] = posture[j] + p[g + HIP_PITCH] * -(p[P_HIP_AMP] * k * xl)
         d = ya + r  # eq 8, centred on mid-swing y = −√μ
         lift = p[P_ELBOW_GAIN] * (p[P_GAMMA] * math.exp(-sw * (d * d) / p[P_TAU]))
         j = idx[ELBOW_ROLL + s]
-        out[j] = posture[j] - side * lift
+        out[j] = posture[j] + p[g + ELBOW_ROLL] * -(side * lift)
         j = idx[SHOULDER_ROLL + s]
-        out[j] = posture[j] + side * p[P_SHOULDER_ROLL_AMP] * _roll_signal(
-            xa, ya, p[P_SHOULDER_ROLL_PHASE], r) + sweep * xa / r
+        gs = p[g + SHOULDER_ROLL]
+        out[j] = posture[j] + gs * (side * p[P_SHOULDER_ROLL_AMP] * _roll_signal(
+            xa, ya, p[P_SHOULDER_ROLL_PHASE], r)) + gs * (sweep * xa / r)
         j = idx[HIP_ROLL + s]
-        out[j] = posture[j] + side * a * _roll_signal(xl, yl, p[P_HIP_ROLL_PHASE], r)
+        gh = p[g + HIP_ROLL]
+        out[j] = posture[j] + gh * (side * a * _roll_signal(xl, yl, p[P_HIP_ROLL_PHASE], r))
         if knee_on:
             d = yl + r
             knee = 1.0 * math.exp(-sw * (d * d) / p[P_KNEE_LIFT_TAU])
-            out[j] += side * p[P_KNEE_LIFT_ROLL] * knee
+            out[j] += gh * (side * p[P_KNEE_LIFT_ROLL] * knee)
             j = idx[KNEE_PITCH + s]
-            out[j] += p[P_KNEE_LIFT_KNEE] * knee
+            out[j] += p[g + KNEE_PITCH] * (p[P_KNEE_LIFT_KNEE] * knee)
     for j in range(n):
         qj = _min(_max(out[j], lower[j]), upper[j])  # robot.clip
         qj = posture[j] + engage * (qj - posture[j])

@@ -19,9 +19,12 @@ from crawld.core import extended, gaits, keyframes, safety, tick, turning
 from crawld import robots
 from crawld.robots import Robot
 from crawld.core.grip import GripMonitor
-from crawld.core.heading import GaitCycle, HeadingEstimator, window_s
+from crawld.core.protect import Protection
+from crawld.core.heading import GaitCycle, HeadingEstimator, calibrated, window_s
+from crawld.core.saturation import SaturationMonitor
 from crawld.core.steering import Steering
 from crawld.daemon.commands import CommandError
+from crawld.daemon.odom import OdomTracker
 from crawld.config import Config
 from crawld.core.cpg import Cpg
 from crawld.link.protocol import Sensor
@@ -68,24 +71,30 @@ class Controller:
         self.last_sensor: Sensor | None = None
         self.estimator = HeadingEstimator(cfg.imu, 1.0 / cfg.loop.rate_hz)
         self.steering = Steering(cfg.turn)
+        # steering_saturated: the set-point not reached over a window (the gyro, the effort's bound)
+        self.reach = SaturationMonitor(cfg.turn.saturation_window_s)
         self.cycle = GaitCycle()  # LArm's stance onsets: the heading window, the grip's cycles
+        self.odom = OdomTracker.of(robot, cfg)  # None: the robot has no contact_points
+        self.protect = Protection(cfg.protect, robot.names)  # heat, battery: slow, rest, fault
         self._moving = False  # did the last tick move the joint targets?
         # The crawling tick's compiled map and limits (crawld.core.tick) and what it writes into.
         # Its parameters are read from cfg.extended here: the config is fixed for our life.
-        self._map = self._map_plain = tick.map_params(cfg.extended)
+        self._map = self._map_plain = tick.map_params(cfg.extended, robot.role_sign)
         self._posture_plain = self.posture
         g = cfg.grip  # the lifted map and posture, built once: switching in costs nothing
         self._map_lift = tick.map_params(cfg.extended.model_copy(update={
-            "knee_lift_roll": g.lift_roll, "knee_lift_knee": g.lift_knee, "knee_lift_tau": g.lift_tau}))
+            "knee_lift_roll": g.lift_roll, "knee_lift_knee": g.lift_knee, "knee_lift_tau": g.lift_tau}),
+            robot.role_sign)
         self._posture_lift = self.posture.copy()
-        self._posture_lift[robot.map_index[extended.HIP_PITCH]] = g.hip_pitch
+        if np.all(robot.role_sign[extended.HIP_PITCH] > 0):  # grip.hip_pitch is a NAO angle:
+            self._posture_lift[robot.map_index[extended.HIP_PITCH]] = g.hip_pitch  # others keep theirs
         self.grip, self.knee_lift = GripMonitor(cfg.grip), False  # knee lift on demand
         self._joints = robot.map_index
         self._out = tick.Buffers(robot.n_joints)
         self._x_meas = np.zeros(4)
         self._cp = tick.cpg_params(cfg.cpg, cfg.feedback)  # crawl_step's CPG slots
         self._m = np.zeros(8)  # crawl_step's per-tick map inputs (tick.M_*)
-        self._slew: dict = {}  # (dt, slew_scale) → safety.slew_step
+        self._slew = safety.SlewSteps(robot)  # safety.slew_step per (dt, slew_scale)
         tick.warm_up(self.posture, self._map, self._joints, robot.lower, robot.upper, self._cp)
 
     # --- state ---------------------------------------------------------------------------
@@ -128,26 +137,12 @@ class Controller:
     _plan_kind, _plan_frames = "", None
 
     def _plan(self) -> tuple[str, list | None]:
-        """(kind, [(posture, seconds)]) of this entry. resting: "lower" (robot.rest from hands
-        and knees), "prone" (already lying on the belly: its last keyframe only), "fallen" (on a
-        side or its back: no motion, relax where it lies). posture: "getup" (robot.getup,
-        lying prone) or "" with None (interpolate to the crawl posture)."""
+        """(kind, [(posture, seconds)]) of this entry: crawld.core.keyframes.entry_plan."""
         if self._plan_for is not self._from_q:
-            self._plan_for = self._from_q
-            s, sc, d = self.last_sensor, self.cfg.safety, self.cfg.daemon
-            lying = s is not None and safety.prone(s.imu_angle, sc)
-            kind, frames = "", None
-            if self.mode == "resting":
-                rest = keyframes.timed(self.robot.rest, d.rest_s)
-                if s is not None and safety.fallen(s.imu_angle, sc, lying=True):
-                    kind, frames = "fallen", []
-                elif lying:
-                    kind, frames = "prone", rest[-1:]
-                else:
-                    kind, frames = "lower", rest
-            elif self.mode == "posture" and lying:
-                kind, frames = "getup", keyframes.timed(self.robot.getup, d.getup_s)
-            self._plan_kind, self._plan_frames = kind, frames
+            self._plan_for, s = self._from_q, self.last_sensor
+            kind, frames = self._plan_kind, self._plan_frames = keyframes.entry_plan(
+                self.mode, None if s is None else s.imu_angle, self.robot.rest, self.robot.getup,
+                self.cfg.safety, self.cfg.daemon)
             if kind:
                 log.info("%s: %s over %.1f s", self.mode, kind, sum(f[1] for f in frames))
         return self._plan_kind, self._plan_frames
@@ -161,8 +156,14 @@ class Controller:
             self.turn_cmd = value
             self._steer_command()
         elif field == "vel":
+            was = self.turn_cmd
             self.speed_cmd, self.turn_cmd, vx, wz = value
-            self._steer_command()
+            # cmd/vel is a stream (ROS publishes cmd_vel at 10-20 Hz, `crawld ros2` relays each):
+            # only a switch between holding a heading and tracking a rate restarts the steering
+            # loop; a repeated or new rate keeps its reference and integral (restarted on every
+            # message, the loop never got past its feed-forward: 0.39 of the rate asked)
+            if (was == 0.0) != (self.turn_cmd == 0.0):
+                self._steer_command()
             return {"speed": self.speed_cmd, "turn": self.turn_cmd, "vx": vx, "wz": wz,
                     "gait": self.gait, "mode": self.mode}
         elif field == "gait":
@@ -182,6 +183,8 @@ class Controller:
         self.steering.command(h if self.turn_cmd == 0 else None)
 
     def _mode_command(self, verb: str) -> None:
+        if verb == "start" and (why := self.protect.refuse_start()):
+            raise CommandError(f"mode: cannot start, {why}")
         if verb == "rest":
             if self.mode == "fault" and self.last_sensor is None:
                 raise CommandError("mode: cannot rest, no bridge connected")
@@ -198,6 +201,9 @@ class Controller:
         elif self.last_sensor is None:
             raise CommandError(f"mode: cannot {verb}, no sensor sample from the bridge yet")
         target = "crawling" if verb == "start" else "paused"
+        if (not self.robot.getup and self.mode not in ("crawling", "paused", "posture")
+                and safety.prone(self.last_sensor.imu_angle, self.cfg.safety)):
+            raise CommandError(f"mode: cannot {verb} lying prone: {self.robot.no_getup}")
         if verb == "start" and self.mode != "crawling":
             s = self.last_sensor
             if safety.prone(s.imu_angle, self.cfg.safety):
@@ -244,8 +250,9 @@ class Controller:
         # the bias is learned only while we hold the joints where they are (idle, a posture
         # reached, paused): while a posture is being played the torso turns for real
         held = self.mode != "crawling" and not self._moving
-        est.update(s.gyro, s.imu_angle, held and est.still(s.dq, s.gyro),
-                   self._window(dt), max(1, round(dt / est.dt)))
+        window = self._window(dt)
+        est.update(s.gyro, s.imu_angle, held and est.still(s.dq, s.gyro), window,
+                   max(1, round(dt / est.dt)))
         if self._blend < 1.0:
             self._blend = min(1.0, self._blend + dt / cfg.commands.gait_blend_s)
             self.cpg.set_coupling(*self._current_coupling())
@@ -262,35 +269,31 @@ class Controller:
             if why:
                 self.set_fault("fallen")
                 log.warning("fall: %s", why)
+        if act := self.protect.update(s, self.mode, self.rested):  # fault now, or rest, then fault
+            self.set_fault(self.protect.reason) if act == "fault" else self._enter(
+                "resting", self.protect.reason)
 
         self._ramps(dt)
-        out, max_step = self._out.other_than(self.q_cmd), self._max_step(dt)
+        out, max_step = self._out.other_than(self.q_cmd), self._slew(dt, cfg.safety.slew_scale)
         if self.mode in ("crawling", "paused"):
             # the CPG drives the joints: map, blend, range and slew in one kernel
             self._cpg_command(s, dt, max_step, out)
             stiff = self._full
         else:
+            self.reach.update(dt, False, 0.0, 0.0, False)  # not steering: nothing to reach
             q, stiff = self._targets(s, dt)
             tick.limit(q, self.q_cmd, max_step, self.robot.lower, self.robot.upper, out)
             stiff = np.clip(stiff, 0.0, 1.0)
         if self.mode != "crawling":  # only then may the gyro learn its bias (held joints)
             self._moving = bool(np.max(np.abs(out - self.q_cmd)) > HELD_RAD)
+        if self.odom is not None:  # the stance limbs' kinematics (the CPG's phase now), the gyro
+            self.odom.update(s, self.cpg, self.mode == "crawling", est.heading, window)
         self.q_cmd, self.stiff_cmd = out, stiff
         return self.q_cmd, self.stiff_cmd
 
-    def _max_step(self, dt: float) -> np.ndarray:
-        """safety.slew_step, computed once per dt and scale."""
-        key = (dt, self.cfg.safety.slew_scale)
-        step = self._slew.get(key)
-        if step is None:
-            if len(self._slew) > 16:  # a few whole periods in practice; bound it anyway
-                self._slew.clear()
-            step = self._slew[key] = safety.slew_step(self.robot, *key)
-        return step
-
     def _ramps(self, dt: float) -> None:
         cfg, crawling = self.cfg, self.mode == "crawling"
-        self.speed = _ramp(self.speed, self.speed_cmd if crawling else 0.0,
+        self.speed = _ramp(self.speed, self.speed_cmd * self.protect.factor if crawling else 0.0,
                            cfg.commands.speed_rate, dt)
         self.turn = _ramp(self.turn, self.turn_cmd, cfg.commands.turn_rate, dt)
         self.engage = _ramp(self.engage, 1.0 if crawling else 0.0, 1.0, dt)
@@ -307,7 +310,7 @@ class Controller:
             _, frames = self._plan()  # None: straight to the crawl posture; else getting up
             total = cfg.daemon.posture_s if frames is None else sum(f[1] for f in frames)
             st = self._from_s + (ones - self._from_s) * keyframes.smooth(2 * t / cfg.daemon.posture_s)
-            if t >= total and self._calibrated(t - total):
+            if t >= total and calibrated(self.estimator, t - total):
                 self._enter(self._after_posture, "posture reached")
             if frames is None:
                 u = keyframes.smooth(t / cfg.daemon.posture_s)
@@ -326,18 +329,6 @@ class Controller:
             relax = 1.0 - keyframes.smooth((t - FALL_HOLD_S) / FALL_RELAX_S)
             return self._from_q, self._from_s * relax
         return self._from_q, self._from_s
-
-    def _calibrated(self, held_s: float) -> bool:
-        """In the posture, still: has the gyro bias been averaged imu.calibrate_s yet? (A robot
-        that never keeps still goes on after 3 × calibrate_s with the bias it has, and says so.)"""
-        need = self.cfg.imu.calibrate_s
-        if self.estimator.still_s >= need:
-            return True
-        if held_s >= 3 * need:
-            log.warning("gyro bias from %.1f s still, not %.1f s: the heading will drift",
-                        self.estimator.still_s, need)
-            return True
-        return False
 
     def _cpg_command(self, s: Sensor, dt: float, max_step: np.ndarray, out: np.ndarray) -> None:
         """Crawling / paused: the CPG drives the joints, blended in by `engage`, limited into out,
@@ -385,6 +376,7 @@ class Controller:
         map."""
         cfg, st = self.cfg, self.steering
         if cfg.turn.control == "open":
+            self.reach.update(dt, False, 0.0, 0.0, False)
             return turning.open_loop(self.turn, cfg.extended, cfg.turn)
         # steer once the crawl is up to its commanded speed: while it starts or changes speed it
         # cannot turn as asked, and a reference run ahead meanwhile would be caught up later
@@ -396,9 +388,11 @@ class Controller:
                         else 1.0)  # what the allocation can use at this speed
             est, st.speed = self.estimator, self.speed
             st.update(rate, math.degrees(est.heading_mean), est.window_s, dt)
+            self.reach.update(dt, True, rate, math.degrees(est.heading_mean), st.saturated)
         else:  # not steering: keep the effort, start from the heading it has when steady
             st.retarget()
             st.rate_cmd, st.saturated = rate, False
+            self.reach.update(dt, False, rate, 0.0, False)
         return turning.allocate(st.u, cfg.extended, cfg.turn, self.speed,
                                 st.sweep_max(self.speed))
 
@@ -416,9 +410,17 @@ class Controller:
             "yaw_rate_dps": round(math.degrees(self.estimator.rate_mean), 3),
             "yaw_rate_cmd_dps": (round(self.steering.rate_cmd, 3)
                                  if self.cfg.turn.control == "closed" else None),
-            "steering_saturated": bool(self.steering.saturated),
+            "steering_saturated": bool(self.reach.saturated),
+            # what steering_saturated was judged on: the gyro's rate over its window, the
+            # fraction of that window the effort was at its bound (None: not judged yet)
+            "yaw_rate_window_dps": (None if self.reach.rate_est_dps is None
+                                    else round(self.reach.rate_est_dps, 3)),
+            "steering_limit_frac": (None if self.reach.limit_frac is None
+                                    else round(self.reach.limit_frac, 3)),
             "steering_effort": round(self.steering.u, 3),
             "knee_lift": self.knee_lift,
             "pitch_range_rad": (None if self.grip.last_range is None
                                 else round(self.grip.last_range, 4)),
+            "odom": None if self.odom is None else self.odom.odom.as_dict(),
+            **self.protect.snapshot(),  # protect, temperature_c
         }

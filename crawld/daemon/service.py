@@ -1,4 +1,5 @@
-"""`crawld run`: the control daemon. The loop owns time; zenoh callbacks only parse and hand over.
+"""The control daemon (`crawld run` starts one: crawld.daemon.run). The loop owns time; zenoh
+callbacks only parse and hand over.
 
 Each tick: latest sensor sample → Controller.update → slew/limit-checked command published to
 the bridge. Realtime: absolute deadlines (crawld.daemon.loop.Ticker). Lockstep (sim): one tick per new
@@ -10,22 +11,19 @@ from __future__ import annotations
 import json
 import logging
 import math
-import os
-import signal
 import threading
 import time
 
 import numpy as np
 import zenoh
 
-from crawld import robots
 from crawld.daemon import commands
 from crawld.link import protocol
 from crawld.config import Config
 from crawld.daemon.controller import Controller
 from crawld.daemon.loop import ExternalTicker, Ticker, robot_dt
 from crawld.daemon.notify import Notifier
-from crawld.link.zsession import control_publisher, open_session, reply_json
+from crawld.link.zsession import control_publisher, reply_json
 
 log = logging.getLogger("crawld.daemon")
 
@@ -34,6 +32,7 @@ LOCKSTEP_TIMEOUT_S = 2.0
 # status and the 20 Hz state message reuse the loop's percentiles up to this old: each costs
 # ≈ 3.6 ms of CPU over the 65 536-tick rings (counts and maxima stay live)
 STATUS_PCT_AGE_S = 1.0
+STATE_CATCH_UP_S = 0.5  # how late the state publication may fall and still catch up, s
 
 
 def daemon_keys(robot: str) -> dict[str, str]:
@@ -43,15 +42,26 @@ def daemon_keys(robot: str) -> dict[str, str]:
         "status": f"{p}/status",
         "state": f"{p}/state",
         "alive": f"{p}/alive/daemon",
+        "ros2_alive": f"{p}/alive/ros2",  # `crawld ros2`'s token (crawld/ros2/gateway.py)
     }
 
 
 class Daemon:
-    """Zenoh interface + control loop around a Controller."""
+    """Zenoh interface + control loop around a Controller.
 
-    def __init__(self, cfg: Config, session: zenoh.Session, robot: str, lockstep: bool = False,
-                 telemetry=None, rng: np.random.Generator | None = None):
+    `link` in place of a session: the in-process link (crawld.link.inproc), lockstep only. Its
+    `put` takes the command bytes and its `next_sample()` returns the sample bytes that answer
+    them; no zenoh entity is declared (no status, state or cmd keys: `handle` is the way in)."""
+
+    def __init__(self, cfg: Config, session: zenoh.Session | None, robot: str,
+                 lockstep: bool = False, telemetry=None, rng: np.random.Generator | None = None,
+                 link=None):
+        if (session is None) == (link is None):
+            raise ValueError("Daemon: a zenoh session or an in-process link, one of the two")
+        if link is not None and not lockstep:
+            raise ValueError("Daemon: the in-process link is lockstep only")
         self.cfg, self.session, self.robot, self.lockstep = cfg, session, robot, lockstep
+        self.link = link
         self.period = 1.0 / cfg.loop.rate_hz
         self.ctl = Controller(cfg, rng)
         self.lock = threading.Lock()
@@ -67,9 +77,12 @@ class Daemon:
         self._sensor: protocol.Sensor | None = None
         self._sensor_at = 0.0  # monotonic s of the last sample
         self._bridge_alive = False
+        self.ros2_alive = False  # a `crawld ros2` gateway's token is seen
         self.sensors_refused = 0
         self.samples = 0  # accepted sensor samples: their rate is the bridge's, as it arrives
         self.cmd_seq = 0
+        self._last_cmd = b""  # the last command's bytes, sent again to a lockstep heartbeat
+        self.commands_resent = 0
         self._robot_t: float | None = None  # robot time of the sample last ticked on
         self._last = None  # (targets, stiffness) of the last update
         self._ticked_at = 0.0  # monotonic s of the last realtime tick's wake
@@ -79,8 +92,11 @@ class Daemon:
         self.stalled = False
         self._state_thread: threading.Thread | None = None
         self._closed = threading.Event()  # ends the state thread (stop alone may be re-armed)
-        self._pub = control_publisher(session, self.bkeys["command"])
         self._writer = protocol.CommandWriter(self.ctl.robot.n_joints)
+        if link is not None:
+            self._pub, self._state_pub, self._ents = link, None, []
+            return
+        self._pub = control_publisher(session, self.bkeys["command"])
         self._state_pub = session.declare_publisher(self.keys["state"])
         self._ents = [
             session.declare_subscriber(self.bkeys["sensors"], self._on_sensor),
@@ -88,6 +104,9 @@ class Daemon:
                                                     history=True),
             session.declare_queryable(self.keys["status"], self._on_status),
             session.liveliness().declare_token(self.keys["alive"]),
+            # history: a gateway up before this daemon (or before the link) is seen too
+            session.liveliness().declare_subscriber(self.keys["ros2_alive"], self._on_ros2_alive,
+                                                    history=True),
         ]
         for f in CMD_FIELDS:
             self._ents.append(session.declare_subscriber(self.keys[f], self._cmd_put(f)))
@@ -95,8 +114,12 @@ class Daemon:
 
     # --- zenoh callbacks (never touch the robot; only parse and hand over) ----------------
     def _on_sensor(self, sample: zenoh.Sample) -> None:
+        self._accept(sample.payload.to_bytes())
+
+    def _accept(self, buf: bytes) -> None:
+        """A sample's bytes, from either link: decoded, checked and handed to the loop."""
         try:
-            s = protocol.decode_sensor(sample.payload.to_bytes(), self.ctl.robot.n_joints)
+            s = protocol.decode_sensor(buf, self.ctl.robot.n_joints)
         except protocol.ProtocolError as e:
             self.sensors_refused += 1
             if self.sensors_refused <= 10:
@@ -114,6 +137,15 @@ class Daemon:
             with self._cond:
                 self._sensor = None
                 self._cond.notify_all()
+
+    def _on_ros2_alive(self, sample: zenoh.Sample) -> None:
+        """The ROS 2 gateway relays cmd_vel as cmd/vel: when its token goes (killed, frozen
+        past the lease) its last velocity must not drive on, so the velocity command drops to
+        vx 0, wz 0, as the gateway's own cmd_vel timeout would have."""
+        self.ros2_alive = sample.kind == zenoh.SampleKind.PUT
+        if sample.kind == zenoh.SampleKind.DELETE:
+            log.warning("ros2 gateway's liveliness token gone: velocity command dropped")
+            self.handle("vel", b'{"vx": 0, "wz": 0}')
 
     def handle(self, field: str, raw: bytes) -> tuple[bool, dict]:
         try:
@@ -155,9 +187,11 @@ class Daemon:
             **snap,
             "bridge": {"connected": connected, "age_ms": None if age is None else round(age, 1),
                        "alive": self._bridge_alive, "samples": self.samples,
-                       "sensors_refused": self.sensors_refused},
+                       "sensors_refused": self.sensors_refused,
+                       "commands_resent": self.commands_resent},
             "loop": self.ticker.summary(STATUS_PCT_AGE_S),
             "sensors": self._sensor_view(),
+            "ros2_alive": self.ros2_alive,
             "telemetry_drops": getattr(self.telemetry, "drops", 0),
         }
 
@@ -168,7 +202,10 @@ class Daemon:
             return None
         return {"seq": s.seq, "sim_time": round(s.sim_time, 4), "q": s.q.round(4).tolist(),
                 "stiffness": s.stiffness.round(3).tolist(),
-                "imu_angle": s.imu_angle.round(4).tolist(), "battery": round(s.battery, 3)}
+                "imu_angle": s.imu_angle.round(4).tolist(),
+                # null for a backend without a battery (HAS_BATTERY unset): not a made-up full one
+                "battery": round(s.battery, 3) if s.has & protocol.HAS_BATTERY else None,
+                "charging": s.charging if s.has & protocol.HAS_CHARGING else None}
 
     def _on_status(self, query: zenoh.Query) -> None:
         # on our own key: a fleet's wildcard query (crawl/*/status) gets one reply per robot
@@ -182,10 +219,12 @@ class Daemon:
         period = 1.0 / self.cfg.daemon.state_hz
         deadline = time.monotonic()
         # on deadlines, not a full period after each publish (that ran at 18.7-19.1 of 20 Hz);
-        # a publish more than a period late starts afresh from now rather than catching up
+        # late publishes catch up (a loaded box still gives state_hz over any second, which
+        # /odom's ≥ 20 Hz relies on: starting afresh after each late one gave 19.2), but one
+        # more than STATE_CATCH_UP_S late starts afresh rather than bursting
         while True:
             deadline, now = deadline + period, time.monotonic()
-            if deadline < now - period:
+            if deadline < now - STATE_CATCH_UP_S:
                 deadline = now
             if self._closed.wait(max(0.0, deadline - now)):
                 break
@@ -207,10 +246,23 @@ class Daemon:
         """Lockstep: wait for a sample newer than last_seq (None on bridge timeout). Sim time
         is virtual here, so a busy machine may delay a step: allow at least LOCKSTEP_TIMEOUT_S
         (a dead bridge is still seen at once through its liveliness token)."""
+        if self.link is not None:  # in process: the bridge steps now, on our last command
+            buf = self.link.next_sample()
+            if buf is not None:
+                self._accept(buf)
+            s = self._sensor
+            return None if s is None or s.seq == last_seq else s
         timeout = max(self.cfg.daemon.bridge_timeout_ms / 1000.0, LOCKSTEP_TIMEOUT_S)
         deadline = time.monotonic() + timeout
+        seen = self.samples
         with self._cond:
             while self._sensor is None or self._sensor.seq == last_seq:
+                if self.samples != seen and self._last_cmd:
+                    # the bridge sent its sample again (its lockstep heartbeat): it has not
+                    # got our answer, lost in a link flap, so both would wait for ever
+                    seen = self.samples
+                    self._pub.put(self._last_cmd)
+                    self.commands_resent += 1
                 left = deadline - time.monotonic()
                 if left <= 0 or self.stop.is_set():
                     return None
@@ -242,6 +294,7 @@ class Daemon:
             buf = self._writer.encode(self.cmd_seq, time.monotonic_ns(), s.seq, q, stiff)
             t2 = time.perf_counter_ns()
             self._pub.put(buf)
+            self._last_cmd = buf
             t3 = time.perf_counter_ns()
             for hook in self.on_tick:
                 hook(self, s, q, stiff)
@@ -263,12 +316,13 @@ class Daemon:
             q_target=q.copy(), q_meas=s.q, imu=s.imu_angle, pose=s.pose, pose_valid=s.pose_valid,
             speed_cmd=c.speed_cmd, turn_cmd=c.turn_cmd, speed=c.speed, turn=c.turn,
             jitter_us=jitter, compute_us=self._compute_ns / 1000.0, mode=c.mode,
+            temperature=s.temperature if s.has & protocol.HAS_TEMPERATURE else None,
             steering=(math.degrees(c.estimator.heading), math.degrees(c.estimator.heading_mean),
                       c.steering.rate_cmd, math.degrees(c.estimator.rate_mean), c.steering.u)))
 
     def run(self, until=None) -> None:
         """Tick until stop is set (or until(daemon) returns True)."""
-        if self._state_thread is None:
+        if self._state_thread is None and self.session is not None:  # state goes out on zenoh
             self._state_thread = threading.Thread(target=self._state_loop, name="crawld-state",
                                                   daemon=True)
             self._state_thread.start()
@@ -326,6 +380,7 @@ class Daemon:
     def close(self) -> None:
         self.stop.set()
         self._closed.set()
+        self._tell_bridge_the_end()
         for e in self._ents:
             try:
                 e.undeclare()
@@ -334,45 +389,12 @@ class Daemon:
         if self.telemetry is not None:
             self.telemetry.close()
 
-
-def main(args, cfg: Config) -> int:
-    from crawld.rt import gc_guard, realtime_setup
-
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    robot = args.robot or cfg.robot.name
-    listen = args.listen or cfg.zenoh.listen
-    connect = args.connect or (cfg.zenoh.connect or cfg.zenoh.bridge_listen)
-    session = open_session(listen, connect, cfg.zenoh.config_file)
-    from crawld.telemetry import stream as tm
-
-    telemetry = tm.start(args.rerun or cfg.telemetry.rerun, cfg.telemetry, robot,
-                         model=robots.get(cfg.robot.model))
-    d = Daemon(cfg, session, robot, lockstep=bool(getattr(args, "lockstep", False)),
-               telemetry=telemetry)
-    if cfg.daemon.autostart:
-        threading.Thread(target=_autostart, args=(d,), daemon=True).start()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: d.stop.set())
-    if os.environ.get("CRAWLD_TEST_STALL_ON_USR1"):  # test hook, off unless asked for
-        signal.signal(signal.SIGUSR1, lambda *_: setattr(d, "stalled", True))
-    log.info(realtime_setup(cfg.loop))
-    log.info("daemon %s: %s bridge, %g Hz, listen %s, connect %s", robot, args.bridge,
-             cfg.loop.rate_hz, listen, connect)
-    print(f"crawld daemon ready robot={robot}", flush=True)
-    try:
-        with gc_guard(cfg.loop.gc_freeze):
-            d.run()
-            d.shutdown()
-    finally:
-        d.close()
-        session.close()
-    return 0
-
-
-def _autostart(d: Daemon) -> None:
-    while not d.stop.is_set():
-        if d.ctl.last_sensor is not None:
-            ok, _ = d.handle("mode", b"start")
-            if ok:
-                return
-        time.sleep(0.05)
+    def _tell_bridge_the_end(self, timeout: float = 0.5) -> None:
+        """Before the token goes: a query the bridge answers, so that it takes the token's
+        end for a deliberate one (a daemon that vanishes gives it no such notice). Waited for,
+        not just put: the liveliness undeclaration may overtake a put on another priority."""
+        try:
+            for _ in self.session.get(self.bkeys["daemon_end"], timeout=timeout):
+                pass
+        except Exception as e:  # the end goes on regardless; the bridge then warns
+            log.debug("no end notice to the bridge: %s", e)

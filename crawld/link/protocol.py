@@ -15,7 +15,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 MAGIC = b"CRW"
-VERSION = 1
+# 2: the sensor sample ends with the health block (joint temperature, current, temperature
+# status; the battery's current, temperature, charging) and the HAS_* byte saying what is real
+VERSION = 2
 KIND_SENSOR = 1
 KIND_COMMAND = 2
 
@@ -27,6 +29,42 @@ CONTACT_BITS = ("LHand", "RHand", "LKnee", "RKnee", "LFoot", "RFoot", "Torso", "
 
 FLAG_POSE_VALID = 0x01  # sensor: world pose is ground truth (simulation)
 FLAG_SPEED_LIMIT = 0x01  # command: speed_limit field is meaningful
+
+# Sensor.has: which health values the backend really has (a bit clear: the field is unknown,
+# sent as NaN / STATUS_UNKNOWN, never as a made-up 0 °C or full battery)
+HAS_TEMPERATURE = 0x01  # per joint °C (a joint without a sensor: NaN even with the bit set)
+HAS_CURRENT = 0x02  # per joint motor current, A
+HAS_TEMP_STATUS = 0x04  # per joint 0 normal, 1 hot, 2 very hot, 3 critical (NAO's JointStatus)
+HAS_BATTERY = 0x08  # Sensor.battery, the charge 0..1
+HAS_BATTERY_CURRENT = 0x10  # A, negative while discharging
+HAS_BATTERY_TEMPERATURE = 0x20  # °C
+HAS_CHARGING = 0x40
+STATUS_UNKNOWN = 255  # a joint whose temperature status is not reported
+BAD_STATUS = 254  # a reported status that is no 0..3 integer: passed on, refused and counted
+
+
+def status_codes(values) -> np.ndarray:
+    """A robot's temperature statuses as the protocol's uint8 codes (every bridge reads them
+    this way): an integral 0..3 as read, None STATUS_UNKNOWN, anything else (7, 1.5, NaN, a
+    string) BAD_STATUS, so that the daemon refuses and counts it rather than a bridge
+    dropping the sample or taking it for 0."""
+    out = np.empty(len(values), dtype=np.uint8)
+    for i, x in enumerate(values):
+        if x is None:
+            out[i] = STATUS_UNKNOWN
+        elif type(x) in (int, float) and float(x).is_integer() and 0 <= x <= 3:
+            out[i] = int(x)
+        else:
+            out[i] = BAD_STATUS
+    return out
+
+
+def readings(values) -> np.ndarray:
+    """A robot's numbers (°C, A) as floats, passed on for the daemon to judge: a value that is
+    no finite plain number (None, a string, a bool, inf) is NaN, refused there, never 0."""
+    v = np.array([float(x) if type(x) in (int, float) else math.nan for x in values])
+    v[~np.isfinite(v)] = math.nan  # the protocol carries NaN as unknown; an inf is no reading
+    return v
 
 
 def keys(robot: str) -> dict[str, str]:
@@ -40,6 +78,8 @@ def keys(robot: str) -> dict[str, str]:
         "sim_push": f"{p}/bridge/sim/push",
         "alive": f"{p}/alive/bridge",
         "daemon_alive": f"{p}/alive/daemon",
+        # the daemon's query here, answered before it drops its token: an end on purpose
+        "daemon_end": f"{p}/bridge/daemon_end",
     }
 
 
@@ -69,6 +109,14 @@ class Sensor:
     battery: float = 1.0  # 0..1
     pose: np.ndarray = field(default_factory=lambda: np.array([0, 0, 0, 0, 0, 0, 1.0]))
     pose_valid: bool = False  # world torso pose x,y,z,qx,qy,qz,qw is ground truth
+    # health (docs/protocol.md "Health"): None / NaN is unknown; `has` says what is real
+    temperature: np.ndarray | None = None  # °C per joint
+    current: np.ndarray | None = None  # A per joint
+    temp_status: np.ndarray | None = None  # uint8 per joint, 0..3 (STATUS_UNKNOWN: none)
+    battery_current: float = math.nan  # A
+    battery_temperature: float = math.nan  # °C
+    charging: bool = False
+    has: int = 0  # HAS_* bits
 
     def contact(self, name: str) -> bool:
         return bool(self.contacts >> CONTACT_BITS.index(name) & 1)
@@ -87,7 +135,9 @@ class Command:
 
 
 def _body(n: int) -> struct.Struct:
-    return struct.Struct("<dQ" + _f32(3 * n) + "9fBf7f")
+    # ... pose, then the health block: has, charging, temperature, current, battery current and
+    # temperature (float32, NaN = unknown), the temperature statuses (uint8)
+    return struct.Struct("<dQ" + _f32(3 * n) + "9fBf7f" + "BB" + _f32(2 * n + 2) + f"{n}B")
 
 
 def _cmd_body(n: int) -> struct.Struct:
@@ -120,6 +170,12 @@ def command_size(n: int) -> int:
 # gyro, acc) as one block, then contacts, battery and the pose (`_sensor_struct` spells it out).
 _SIM_ACK = struct.Struct("<dQ")
 _SENSOR_TAIL = struct.Struct("<Bf7f")
+_HEALTH_HEAD = struct.Struct("<BB")
+
+
+def _health_at(n: int) -> int:
+    """Offset of the health block (has, charging) in a sensor message for n joints."""
+    return HEADER.size + _SIM_ACK.size + 4 * (3 * n + 9) + _SENSOR_TAIL.size
 
 
 def encode_sensor(s: Sensor) -> bytes:
@@ -140,6 +196,24 @@ def encode_sensor(s: Sensor) -> bytes:
         i += k
     _SENSOR_TAIL.pack_into(buf, at + 4 * block.size, s.contacts, s.battery,
                            *np.asarray(s.pose, dtype="<f4"))
+    at = _health_at(n)
+    _HEALTH_HEAD.pack_into(buf, at, s.has, 1 if s.charging else 0)
+    health = np.frombuffer(buf, "<f4", 2 * n + 2, at + _HEALTH_HEAD.size)
+    for i, v in ((0, s.temperature), (n, s.current)):
+        if v is None:
+            health[i:i + n] = math.nan
+        elif len(v) != n:
+            raise struct.error(f"sensor health field of {len(v)} values, expected {n}")
+        else:
+            health[i:i + n] = v
+    health[2 * n:] = (s.battery_current, s.battery_temperature)
+    status = np.frombuffer(buf, "u1", n, at + _HEALTH_HEAD.size + 4 * health.size)
+    if s.temp_status is None:
+        status[:] = STATUS_UNKNOWN
+    elif len(s.temp_status) != n:
+        raise struct.error(f"sensor temp_status of {len(s.temp_status)} values, expected {n}")
+    else:
+        status[:] = s.temp_status
     return bytes(buf)
 
 
@@ -210,6 +284,13 @@ def decode_sensor(buf: bytes, n: int) -> Sensor:
     if not (math.isfinite(sim_time) and np.isfinite(arr).all() and np.isfinite(tail).all()):
         raise ProtocolError("sensor contains NaN or inf")
     battery, pose = float(tail[0]), tail[1:]
+    at = _health_at(n)
+    has, charging = _HEALTH_HEAD.unpack_from(buf, at)
+    health = np.frombuffer(buf, "<f4", 2 * n + 2, at + _HEALTH_HEAD.size).astype(float)
+    if np.isinf(health).any():  # NaN is the wire's "unknown"; an infinity is no reading at all
+        raise ProtocolError("sensor health contains inf")
+    # the statuses are passed on as sent: the daemon's protection judges (and counts) bad ones
+    status = np.frombuffer(buf, "u1", n, at + _HEALTH_HEAD.size + 4 * health.size).copy()
     return Sensor(
         seq=seq,
         stamp_ns=stamp,
@@ -225,6 +306,13 @@ def decode_sensor(buf: bytes, n: int) -> Sensor:
         battery=battery,
         pose=pose,
         pose_valid=bool(flags & FLAG_POSE_VALID),
+        temperature=health[:n],
+        current=health[n:2 * n],
+        temp_status=status,
+        battery_current=float(health[2 * n]),
+        battery_temperature=float(health[2 * n + 1]),
+        charging=bool(charging),
+        has=has,
     )
 
 

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from crawld.core.extended import ROLES
+from crawld.core.gaits import LIMBS
 from crawld.core.keyframes import Keyframe
 
 
@@ -44,6 +45,24 @@ class Robot:
     # (height, pitch) of the torso that puts the robot on hands and knees on the plane from a
     # joint vector: where the simulated worlds spawn it (None: a robot with no simulation)
     spawn_pose: Callable[[np.ndarray], tuple[float, float]] | None = None
+    # sign of each map_index joint against NAO's convention, in which crawld.core.extended's
+    # map is written (README "Conventions"): +1 the same sense as NAO's, −1 the opposite
+    # (iCub: a higher hip pitch moves the knee forward). None: all +1
+    role_sign: np.ndarray | None = None
+    base_link: str = "torso"  # the URDF link the simulated worlds float (the IMU's body)
+    imu_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # accelerometer in base_link, m
+    imu_frame: str = ""  # the real robot's IMU it stands for (documentation)
+    # why `start` from lying prone is refused when the robot has no get-up (getup empty)
+    no_getup: str = ""
+    # Where it touches the floor when it crawls, for odometry (crawld.core.odometry): from a
+    # joint vector, the (k, 4, 4) torso-frame poses of k contact spheres (origin the sphere's
+    # centre, rotation the link's), optionally into a preallocated `out`; their names
+    # (crawld.link.protocol CONTACT_BITS: the sample's contact flag of each), the CPG cell
+    # (crawld.core.gaits.LIMBS) whose stance plants each, and their radii, m. None: no odometry.
+    contact_points: Callable[..., np.ndarray] | None = None
+    contact_names: tuple[str, ...] = ()
+    contact_cells: tuple[str, ...] = ()
+    contact_radii: tuple[float, ...] = ()
 
     def __post_init__(self):
         """A robot folder's tables are checked once, when it loads: a wrong one names itself."""
@@ -60,12 +79,30 @@ class Robot:
                              f"indices in 0..{n - 1} (L, R of each of {', '.join(ROLES)})")
         if not np.all((self.crawl_posture >= self.lower) & (self.crawl_posture <= self.upper)):
             raise ValueError(f"robot {self.name}: the crawl posture lies outside the joint range")
-        for seq in ("rest", "getup"):  # played by `rest` and `start`: never empty, whole-body
+        if self.role_sign is None:
+            object.__setattr__(self, "role_sign", np.ones(2 * len(ROLES)))
+        if np.shape(self.role_sign) != (2 * len(ROLES),) or not np.all(
+                np.abs(self.role_sign) == 1):
+            raise ValueError(f"robot {self.name}: role_sign must hold {2 * len(ROLES)} signs "
+                             "(+1 or -1), one per map_index joint")
+        if not self.getup and not self.no_getup:
+            raise ValueError(f"robot {self.name}: without getup keyframes, no_getup must say "
+                             "why `start` from lying prone is refused")
+        for seq in ("rest", "getup"):  # played by `rest` and `start`: whole-body
             frames = getattr(self, seq)
+            if seq == "getup" and not frames:
+                continue
             if not frames or any(f[1] is not None and np.shape(f[1]) != (n,) or not f[2] > 0
                                  for f in frames):
                 raise ValueError(f"robot {self.name}: {seq} needs keyframes (label, posture of "
                                  f"{n} joints or None, weight > 0)")
+        if self.contact_points is not None:
+            k = len(self.contact_names)
+            if not k or len(self.contact_cells) != k or len(self.contact_radii) != k or \
+                    any(c not in LIMBS for c in self.contact_cells):
+                raise ValueError(f"robot {self.name}: contact_points needs contact_names, "
+                                 f"contact_cells (of {', '.join(LIMBS)}) and contact_radii, "
+                                 f"one per contact")
         if self.rest[-1][1] is None:
             raise ValueError(f"robot {self.name}: rest must end in a posture (lying prone)")
 

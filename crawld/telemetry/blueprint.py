@@ -3,7 +3,7 @@
 Left: the NAO in 3D over its torso path, and the four cells' x–y phase portraits (paper Fig 3).
 Middle: the cells' x and y over time (Fig 7), torso pitch and roll over time and pitch versus
 roll (Fig 9). Right: target versus measured angle of the main joints, speed/turn commands,
-loop timing and the event log. Entity paths are the ones crawld.telemetry.stream writes.
+loop timing, the joints' temperatures and the event log. Entity paths are the ones crawld.telemetry.stream writes.
 """
 
 from __future__ import annotations
@@ -70,6 +70,8 @@ def build(cfg, hidden: tuple[str, ...] = (), rate_hz: float = 100.0) -> rrb.Blue
         rrb.TimeSeriesView(name="Heading (deg) and yaw rate (°/s): set-point vs gyro",
                            origin="/steering", time_ranges=window),
         rrb.TimeSeriesView(name="Loop jitter, compute (µs)", origin="/loop", time_ranges=window),
+        # the whole run, not a window: heat builds over minutes (crawld/core/protect.py)
+        rrb.TimeSeriesView(name="Joint temperature (°C)", origin="/health/temperature"),
         rrb.TextLogView(name="Events", origin="/events"),
     )
     return rrb.Blueprint(

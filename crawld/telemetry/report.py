@@ -220,6 +220,28 @@ def fig8(data: dict[str, Series], out: Path) -> Path | None:
     return _save(fig, out / "fig8_trajectory.png")
 
 
+def limit_cycle_axes(pr, ph, lc: dict | None) -> None:
+    """Draw a limit cycle (stability.limit_cycle, degrees): its cycles and mean on the pitch
+    versus roll axes pr, the mean cycle ± sd against phase on ph (`crawld compare` too)."""
+    if lc is None:
+        ph.text(0.5, 0.5, "too few whole cycles for the limit cycle", ha="center",
+                transform=ph.transAxes)
+        return
+    for k, (p, r) in enumerate(zip(lc["pitch_cycles"], lc["roll_cycles"])):
+        pr.plot(p, r, color="#1f77b4", lw=0.5, alpha=0.4, label="cycles" if k == 0 else None)
+    pm, rm = lc["pitch_mean"], lc["roll_mean"]
+    pr.plot(np.append(pm, pm[0]), np.append(rm, rm[0]), color="red", lw=2.2,
+            label="limit cycle (mean)")
+    for name, c in (("pitch", "#1f77b4"), ("roll", "#ff7f0e")):
+        m, sd = lc[f"{name}_mean"], lc[f"{name}_cycles"].std(axis=0)
+        m = m - m.mean()  # about its mean, so pitch (≈ 30° nose-up) and roll share an axis
+        ph.plot(lc["phase"], m, color=c, label=f"{name}: variation {lc[f'{name}_variation']:.2f}")
+        ph.fill_between(lc["phase"], m - sd, m + sd, color=c, alpha=0.25)
+    ph.set(xlabel="phase of LArm cycle", ylabel="angle about cycle mean (deg)",
+           title=f"Mean cycle ± sd over {len(lc['pitch_cycles'])} cycles")
+    ph.legend(fontsize=8)
+
+
 def fig9(data: dict[str, Series], lc: dict | None, out: Path) -> Path:
     plt = _plt()
     pitch, roll = data[tm.PITCH], data[tm.ROLL]
@@ -233,23 +255,7 @@ def fig9(data: dict[str, Series], lc: dict | None, out: Path) -> Path:
     ticks = _common_ticks(pitch, roll)
     pr.plot(_at(pitch, ticks)[:, 0], _at(roll, ticks)[:, 0], color="0.7", lw=0.6, label="all")
     ph = fig.add_subplot(2, 2, 4)
-    if lc is not None:
-        for k, (p, r) in enumerate(zip(lc["pitch_cycles"], lc["roll_cycles"])):
-            pr.plot(p, r, color="#1f77b4", lw=0.5, alpha=0.4, label="cycles" if k == 0 else None)
-        pm, rm = lc["pitch_mean"], lc["roll_mean"]
-        pr.plot(np.append(pm, pm[0]), np.append(rm, rm[0]), color="red", lw=2.2,
-                label="limit cycle (mean)")
-        for name, c in (("pitch", "#1f77b4"), ("roll", "#ff7f0e")):
-            m, sd = lc[f"{name}_mean"], lc[f"{name}_cycles"].std(axis=0)
-            m = m - m.mean()  # about its mean, so pitch (≈ 30° nose-up) and roll share an axis
-            ph.plot(lc["phase"], m, color=c, label=f"{name}: variation {lc[f'{name}_variation']:.2f}")
-            ph.fill_between(lc["phase"], m - sd, m + sd, color=c, alpha=0.25)
-        ph.set(xlabel="phase of LArm cycle", ylabel="angle about cycle mean (deg)",
-               title=f"Mean cycle ± sd over {len(lc['pitch_cycles'])} cycles")
-        ph.legend(fontsize=8)
-    else:
-        ph.text(0.5, 0.5, "too few whole cycles for the limit cycle", ha="center",
-                transform=ph.transAxes)
+    limit_cycle_axes(pr, ph, lc)
     pr.set(xlabel="pitch (deg)", ylabel="roll (deg)", title="Pitch versus roll")
     pr.legend(fontsize=8)
     fig.suptitle("Whole-body stability: torso pitch and roll (cf. paper Fig 9)")

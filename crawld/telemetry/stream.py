@@ -48,6 +48,11 @@ YAW_RATE = "/steering/yaw_rate_dps"  # Scalars [set-point, measured cycle mean],
 EFFORT = "/steering/effort"  # Scalars: turn effort u (|u| > 1: stride asymmetry too)
 JITTER, COMPUTE = "/loop/jitter_us", "/loop/compute_us"
 DROPS = "/telemetry/drops"  # Scalars, one row per batch
+# Scalars, °C, one series per Body joint (NaN: unknown), at most every TEMPERATURE_S of robot
+# time: 10 Hz, below the state rate (daemon.state_hz 20) and the protection's judgement rate;
+# heat builds over seconds, and 26 more series per tick would double the recording
+TEMPERATURE = "/health/temperature"
+TEMPERATURE_S = 0.1
 EVENTS = "/events"  # TextLog
 WORLD_FRAME = "tf#/"  # the 3D view's root frame (entity "/")
 
@@ -74,6 +79,7 @@ class TickRecord:
     mode: str
     steering: tuple = (0.0, 0.0, 0.0, 0.0, 0.0)  # heading, heading mean (deg), set-point,
     #                                              measured yaw rate (°/s), effort
+    temperature: np.ndarray | None = None  # (26,) °C, NaN unknown; None: the robot has none
 
 
 def quat_from_rpy(rpy: np.ndarray) -> np.ndarray:
@@ -133,18 +139,19 @@ class Telemetry:
         # model_decimation-th logged tick: ≈ 40 % of a tick's bytes
         self._model_every = cfg.model_decimation if cfg.entities == "default" else 1
         self._model_k = 0  # logged records seen by the drain thread (model row selection)
-        # ... and so are the /joints/* scalars the default blueprint does not plot
-        from crawld.telemetry.blueprint import MAIN_JOINTS
-
-        self._viewed = {f"{side}{j}" for j in MAIN_JOINTS for side in "LR"}
+        self._temp_t = -math.inf  # robot time of the last temperature row sent
         self._n = 0
         self._now = (0, 0.0)  # (tick, t) of the last log() call, stamps events
         self._queue: deque | None = None
+        self._viewed: set[str] = set()
         if self.kind == "off":
-            return
+            return  # before any import of rerun: off costs no memory (issue 30)
         import rerun as rr
 
         from crawld.telemetry import blueprint
+
+        # ... and so are the /joints/* scalars the default blueprint does not plot
+        self._viewed = {f"{side}{j}" for j in blueprint.MAIN_JOINTS for side in "LR"}
 
         self._rr = rr
         self._rec = rr.RecordingStream("crawld", recording_id=uuid.uuid4())
@@ -232,6 +239,8 @@ class Telemetry:
             rec.log(path, rr.SeriesLines(names=[name]), static=True)
         for path, name in ((SPEED, "speed"), (TURN, "turn")):
             rec.log(path, rr.SeriesLines(names=[f"{name} command", f"{name} ramped"]), static=True)
+        rec.log(TEMPERATURE, rr.SeriesLines(names=[f"{n} °C" for n in self.model.names]),
+                static=True)
         for path, names in ((HEADING, ["heading (gyro)", "heading, cycle mean"]),
                             (YAW_RATE, ["yaw rate set-point", "yaw rate, cycle mean"]),
                             (EFFORT, ["turn effort"])):
@@ -341,11 +350,26 @@ class Telemetry:
                                  rr.TimeColumn("sim_time", duration=t[-1:])],
                          rr.Scalars.columns(scalars=[float(self.drops)]))
         self._send_pose(tick, t, P, IMU, valid)
+        self._send_temperature(recs, tick, t)
         if self._model is not None and some:
             qm = QM[rows]
             for i, name, joint in self._model.joints:
                 self._put(JOINT_TF.format(joint=name), thin,
                           joint.compute_transform_columns(qm[:, i], clamp=False))
+
+    def _send_temperature(self, recs: list[TickRecord], tick: np.ndarray, t: np.ndarray) -> None:
+        """The rows at least TEMPERATURE_S of robot time apart (time back: a new robot)."""
+        rows, last = [], self._temp_t
+        for k, r in enumerate(recs):
+            if r.temperature is not None and not last <= r.t < last + TEMPERATURE_S - 1e-9:
+                rows.append(k)
+                last = r.t
+        self._temp_t = last
+        if rows:
+            rr = self._rr
+            self._put(TEMPERATURE, [rr.TimeColumn("tick", sequence=tick[rows]),
+                                    rr.TimeColumn("sim_time", duration=t[rows])],
+                      rr.Scalars.columns(scalars=np.stack([recs[k].temperature for k in rows])))
 
     def _put(self, path: str, idx, columns) -> None:
         if self.gate is not None:

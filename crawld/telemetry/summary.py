@@ -75,3 +75,17 @@ def summarize(t: np.ndarray, pose: np.ndarray, roll: np.ndarray, y: np.ndarray) 
         "max_roll_deg": round(math.degrees(float(np.max(np.abs(roll)))), 3),
         "phase_lags_deg": {k: phase.round_lag(float(v), 2) for k, v in lags.items()},
     }
+
+
+def odometry(pose: np.ndarray, odom_xy: np.ndarray) -> dict:
+    """The odometry judged against the simulator's pose (evaluation only: the odometry never
+    sees it). odom_xy (N, 2) in the odom frame (the first sample's torso, its heading 0), NaN
+    for a robot without odometry. odom_distance_m: how far the odometry says the torso got from
+    its start; odom_error_m: how far its final position is from the true one."""
+    if len(pose) < 1 or not np.all(np.isfinite(odom_xy[-1])):
+        return {"odom_distance_m": None, "odom_error_m": None}
+    h0 = float(heading(pose[:1, 3:7])[0])
+    along, across = displacement(pose[:, :3], h0)  # the truth in the odom frame's axes
+    err = math.hypot(float(odom_xy[-1, 0] - along[-1]), float(odom_xy[-1, 1] - across[-1]))
+    return {"odom_distance_m": round(float(np.hypot(*odom_xy[-1])), 4),
+            "odom_error_m": round(err, 4)}

@@ -14,21 +14,25 @@ from crawld import config as cfgmod
 # command → "module:function"; the function takes (args, cfg) and returns an exit code.
 TARGETS = {
     "sim": "crawld.tools.simrun:main",
-    "run": "crawld.daemon.service:main",
-    "bridge.sim": "bridges.sim:main",
-    "bridge.mujoco": "bridges.sim:main",
-    "bridge.naoqi": "bridges.naoqi:main",
-    "bridge.lola": "bridges.lola:main",
-    "virtual-lola": "bridges.virtual_lola:main",
+    "run": "crawld.daemon.run:main",
+    "bridge.sim": "bridges.sim.bridge:main",
+    "bridge.mujoco": "bridges.sim.bridge:main",
+    "bridge.naoqi": "bridges.naoqi.bridge:main",
+    "bridge.lola": "bridges.lola.bridge:main",
+    "virtual-lola": "bridges.lola.virtual:main",
     "ctl": "crawld.tools.ctl:main",
+    "ros2": "crawld.ros2.gateway:main",
     "view": "crawld.tools.view:main",
     "acl": "crawld.tools.acl:main",
     "cpg": "crawld.tools.cpgtool:main",
     "report": "crawld.telemetry.report:main",
     "sweep": "crawld.tools.sweep:main",
+    "tune": "crawld.tools.tune.command:main",
+    "compare": "crawld.tools.compare:main",
     "bench.cpg": "crawld.tools.benches.cpg:main",
     "bench.fleet": "crawld.tools.benches.fleet:main",
     "bench.loop": "crawld.tools.benches.loop:main",
+    "bench.memory": "crawld.tools.benches.memory:main",
     "bench.latency": "crawld.tools.benches.latency:main",
     "bench.lola": "crawld.tools.benches.lola:main",
     "bench.sim": "crawld.tools.benches.sim:main",
@@ -38,12 +42,23 @@ TARGETS = {
 
 ENGINES = ("pybullet", "mujoco")
 TRANSPORTS = ("tcp", "unixsock")  # crawld.link.zsession's, not imported here: zenoh loads slowly
+LINKS = ("zenoh", "inproc")  # crawld.tools.simrun's
 
 
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", metavar="F", help="TOML config file")
     p.add_argument("--set", metavar="K=V", action="append", default=[],
                    help="override section.key=value (repeatable)")
+    p.add_argument("--model", metavar="NAME",
+                   help="robot model (nao, icub): shorthand for --set robot.model=NAME")
+
+
+def _sets(args) -> list[str]:
+    """--set, with --model NAME as robot.model=NAME before them (an explicit --set wins).
+    main() stores it back in args.set, so what passes --set on (crawld sim to its bridge
+    process, sweep to its runs) passes the model too."""
+    model = getattr(args, "model", None)
+    return ([f"robot.model={model}"] if model else []) + list(getattr(args, "set", []))
 
 
 def _endpoints(p: argparse.ArgumentParser, robot: bool = True) -> None:
@@ -90,6 +105,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--realtime", action="store_true", help="wall-clock paced (default lockstep)")
     p.add_argument("--transport", choices=TRANSPORTS, default="tcp",
                    help="daemon ↔ bridge link: tcp/127.0.0.1 or unixsock-stream/ sockets")
+    p.add_argument("--link", choices=LINKS, default="zenoh",
+                   help="zenoh: the bridge a child process (the deployed path); inproc: the "
+                        "bridge in this process, same messages, lockstep at the engine's speed")
     p.add_argument("--rerun", metavar="SPEC", help="off|spawn|serve|connect=URL|save=FILE.rrd")
     p.add_argument("--json", action="store_true", help="last stdout line is the JSON summary")
     p.add_argument("--checkpoints", type=float, metavar="S",
@@ -151,6 +169,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("value2", nargs="?", metavar="WZ", help="vel VX WZ: m/s and rad/s")
     p.add_argument("--json", action="store_true")
 
+    p = sub.add_parser("ros2", help="ROS 2 gateway: cmd_vel in; odom, tf, joint_states, imu, "
+                       "diagnostics out, over DDS (docs/ros2.md)")
+    _common(p)
+    p.add_argument("--robot", metavar="R", help="robot name (keys crawl/R/...)")
+    p.add_argument("--namespace", metavar="NS", help="prefix of topics and frames (nao1/odom)")
+    p.add_argument("--domain", metavar="N", help="DDS domain (default: ROS_DOMAIN_ID, else 0)")
+    p.add_argument("--connect", metavar="EP", action="append",
+                   help="zenoh endpoint (default: zenoh.connect, else the daemon's and the "
+                        "bridge's listen endpoints)")
+
     p = sub.add_parser("view", help="draw the robots' state from zenoh in Rerun (operator side)")
     _common(p)
     p.add_argument("--robot", metavar="R", default="*", help="a robot name, or '*' for all")
@@ -201,9 +229,37 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="sweep")
     p.add_argument("--engine", choices=ENGINES, default="pybullet", help="physics engine")
 
+    p = sub.add_parser("tune", help="tune config keys on Optuna (docs/tuning.md)")
+    _common(p)
+    p.add_argument("--param", action="append", default=[], metavar="KEY=LO:HI",
+                   help="a config key and its range (repeatable)")
+    p.add_argument("--objective", default="speed",
+                   choices=("speed", "straight", "stability", "tracking"))
+    p.add_argument("--trials", type=int, default=20, help="trials this tuner runs in all")
+    p.add_argument("--workers", type=int, default=2, help="local worker processes")
+    p.add_argument("--seconds", type=float, default=20.0, help="sim seconds per run")
+    p.add_argument("--seeds", help="comma-separated seeds (default: sim.seed)")
+    p.add_argument("--floor", action="append", default=[], metavar="KEY=V",
+                   help="also run every trial with this override (repeatable: one floor each)")
+    p.add_argument("--sampler", choices=("cmaes", "tpe"), default="cmaes")
+    p.add_argument("--storage", metavar="URL", help="Optuna storage (default sqlite:///DIR/study.db)")
+    p.add_argument("--study", default="crawld-tune", metavar="NAME")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--engine", choices=ENGINES, default="pybullet", help="physics engine")
+    p.add_argument("--json", action="store_true", help="last stdout line is the JSON result")
+    p = sub.add_parser("compare", help="the paper's robots side by side, from real runs")
+    _common(p)
+    p.add_argument("--models", required=True, metavar="M,M", help="robot models, e.g. nao,icub")
+    p.add_argument("--engine", choices=ENGINES, default="pybullet", help="physics engine")
+    p.add_argument("--seconds", type=float, default=40.0, help="main run per robot, s")
+    p.add_argument("--seed", type=int)
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--json", action="store_true", help="last stdout line: models and files")
+
     p = sub.add_parser("bench", help="benchmarks (figures for docs/benchmarks.md)")
     bsub = p.add_subparsers(dest="bench_kind", required=True)
-    for kind in ("cpg", "fleet", "loop", "latency", "lola", "sim", "soak", "tick"):
+    for kind in ("cpg", "fleet", "loop", "latency", "lola", "memory", "sim", "soak",
+                 "tick"):
         b = bsub.add_parser(kind)
         _common(b)
         b.add_argument("--seconds", type=float)
@@ -248,7 +304,7 @@ def _config_cmd(args) -> int:
             return 1
         print(f"{args.file}: ok")
         return 0
-    cfg = cfgmod.load(args.config, args.set)
+    cfg = cfgmod.load(args.config, _sets(args))
     if args.json:
         print(json.dumps(cfg.model_dump()))
     else:
@@ -268,16 +324,25 @@ def main(argv: list[str] | None = None) -> int:
     for k, v in ALLOCATOR_ENV.items():
         os.environ.setdefault(k, v)
     args = build_parser().parse_args(argv)
+    if getattr(args, "model", None):
+        args.set, args.model = _sets(args), None
     try:
         if args.command == "config":
             return _config_cmd(args)
-        cfg = cfgmod.load(getattr(args, "config", None), getattr(args, "set", []))
+        cfg = cfgmod.load(getattr(args, "config", None), _sets(args))
     except cfgmod.ConfigError as e:
         for line in e.problems:
             print(f"config error: {line}", file=sys.stderr)
         return 1
+    if not cfg.daemon.jit:  # read by crawld.core.jit at import, here and in child processes
+        os.environ["CRAWLD_JIT"] = "0"
     module, func = TARGETS[_target(args)].split(":")
-    return int(getattr(importlib.import_module(module), func)(args, cfg) or 0)
+    try:
+        return int(getattr(importlib.import_module(module), func)(args, cfg) or 0)
+    except cfgmod.ConfigError as e:  # zenoh.config_file, read when a session opens
+        for line in e.problems:
+            print(f"config error: {line}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

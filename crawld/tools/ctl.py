@@ -11,7 +11,7 @@ import sys
 import time
 
 
-from crawld.link.zsession import open_session, query_json
+from crawld.link.zsession import connected, open_client, open_session, query_json
 
 VALUE_VERBS = ("speed", "turn", "gait", "mode")
 MODE_VERBS = ("start", "stop", "rest")
@@ -44,24 +44,29 @@ def main(args, cfg) -> int:
     if wait is not None and not (0 <= wait <= 3600):
         print(f"ctl --wait {wait:g}: allowed: 0 to 3600 seconds", file=sys.stderr)
         return 1
-    session = open_session((), connect, cfg.zenoh.config_file)
     timeout = args.timeout
+    t0 = time.monotonic()
+    # the timeout (or the wait) covers connecting, learning the daemon's route and its answer
+    try:
+        session = _open(connect, cfg, max(timeout, wait or 0))
+    except ConnectionError as e:
+        print(f"no daemon answered on {key}: no connection to {connect} in "
+              f"{_waited(t0, wait)} ({e})", file=sys.stderr)
+        return 2
+    res = None
     try:
         if wait:
-            deadline = time.monotonic() + wait
-            if not _wait_ready(session, f"crawl/{robot}/status", wait):
+            deadline = t0 + wait
+            if not _wait_ready(session, f"crawl/{robot}/status", deadline - time.monotonic()):
                 if not query_json(session, f"crawl/{robot}/status", None, 0.5):
-                    print(f"no daemon answered on crawl/{robot}/status within --wait {wait:g} s "
+                    print(f"no daemon answered on crawl/{robot}/status in {_waited(t0, wait)} "
                           f"(connect {connect})", file=sys.stderr)
                     return 2
                 print(f"waited {wait:g} s: the daemon answers but has no sample from its bridge; "
                       "sending anyway", file=sys.stderr)
-            # the command goes out on a fresh session: one opened before the daemon existed
-            # had its status queries answered but its first command query left unanswered here
-            # (seen with zenoh 1.10 peers; a session opened after the daemon is up never was)
-            session.close()
-            session = open_session((), connect, cfg.zenoh.config_file)
             timeout = max(timeout, deadline - time.monotonic())
+        else:
+            timeout = max(t0 + timeout - time.monotonic(), 0.001)  # what connecting left
         res = query_json(session, key, payload, timeout)
         # the daemon has the bridge's sample a tick before its controller does: still waiting
         while (wait and res and not res[0] and NO_SAMPLE in str(res[1].get("error"))
@@ -69,10 +74,11 @@ def main(args, cfg) -> int:
             time.sleep(0.05)
             res = query_json(session, key, payload, max(args.timeout, deadline - time.monotonic()))
     finally:
-        session.close()
+        if session is not None:
+            session.close()
     if res is None:
-        print(f"no daemon answered on {key} within {timeout:g} s (connect {connect})",
-              file=sys.stderr)
+        print(f"no daemon answered on {key} in {_waited(t0, wait)} "
+              f"(connect {connect})", file=sys.stderr)
         return 2
     ok, obj = res
     if not ok:
@@ -85,9 +91,37 @@ def main(args, cfg) -> int:
               f", speed {obj.get('speed')}, turn {obj.get('turn')}, gait {obj.get('gait')}"
               f", bridge {'connected' if b.get('connected') else 'disconnected'}"
               f", loop p99 jitter {lp.get('jitter_us', {}).get('p99')} µs")
+        pr, tc = obj.get("protect") or {}, obj.get("temperature_c") or {}
+        if pr:  # the protection: state, hottest joint, battery (unknown: "?")
+            print(f"protection {pr.get('state')}{' (' + pr['reason'] + ')' if pr.get('reason') else ''}"
+                  f", hottest {tc.get('joint') or '?'} {tc.get('max') if tc.get('max') is not None else '?'} °C"
+                  f", battery {pr.get('battery') if pr.get('battery') is not None else '?'}")
     else:
         print(json.dumps(obj))
     return 0
+
+
+def _open(connect: list[str], cfg, budget: float):
+    """ctl's session, connected within budget seconds, else ConnectionError. Several
+    endpoints without a config file (daemons listening side by side): a peer of each, since a
+    client keeps one link only; else a client (zsession.open_client says why)."""
+    if len(connect) > 1 and not cfg.zenoh.config_file:
+        t0 = time.monotonic()
+        session = open_session((), connect)
+        if not connected(session, 1, budget):
+            session.close()
+            raise ConnectionError("none of them accepted a connection")
+        # the others may still be connecting: give them what is left of the budget's first
+        # second at most, the rest is the queries'
+        connected(session, len(connect), min(1.0, budget - (time.monotonic() - t0)))
+        return session
+    return open_client(connect, cfg.zenoh.config_file, budget)
+
+
+def _waited(t0: float, wait: float | None) -> str:
+    """What was actually waited, for the error message: measured, and the --wait asked."""
+    took = f"{time.monotonic() - t0:.1f} s"
+    return f"{took} (--wait {wait:g} s)" if wait else took
 
 
 def _wait_ready(session, status_key: str, seconds: float) -> bool:
@@ -106,21 +140,34 @@ def _wait_ready(session, status_key: str, seconds: float) -> bool:
 
 
 def robots_seen(session, timeout: float) -> dict[str, set[str]]:
-    """Robot name → which of its processes hold a liveliness token ("daemon", "bridge")."""
-    seen: dict[str, set[str]] = {}
-    for reply in session.liveliness().get("crawl/*/alive/*", timeout=timeout):
-        if reply.ok is not None:
-            _, robot, _, who = str(reply.ok.key_expr).split("/")
-            seen.setdefault(robot, set()).add(who)
-    return seen
+    """Robot name → which of its processes hold a liveliness token ("daemon", "bridge"). A
+    liveliness get comes back at once, empty, while the session has not learned the tokens
+    yet: asked again, after a short backoff, until one is seen or the timeout passes."""
+    deadline = time.monotonic() + timeout
+    pause = 0.01
+    while True:
+        seen: dict[str, set[str]] = {}
+        left = deadline - time.monotonic()
+        for reply in session.liveliness().get("crawl/*/alive/*", timeout=max(left, 0.001)):
+            if reply.ok is not None:
+                _, robot, _, who = str(reply.ok.key_expr).split("/")
+                seen.setdefault(robot, set()).add(who)
+        left = deadline - time.monotonic()
+        if seen or left <= 0:
+            return seen
+        time.sleep(min(pause, left))
+        pause = min(2 * pause, 0.25)
 
 
 def fleet_rows(session, timeout: float) -> list[dict]:
     """One row per robot seen: its liveliness and what its daemon's status says. The status
     queries go out together, one per robot on its own key (a router's per-robot access control
-    passes `crawl/nao1/status` to nao1's daemon, never a wildcard query)."""
+    passes `crawl/nao1/status` to nao1's daemon, never a wildcard query); one left unanswered
+    is asked again alone in the time left (its route may be learned after its token)."""
+    deadline = time.monotonic() + timeout
     seen = robots_seen(session, timeout)
-    pending = {robot: session.get(f"crawl/{robot}/status", timeout=timeout)
+    left = max(deadline - time.monotonic(), 0.001)
+    pending = {robot: session.get(f"crawl/{robot}/status", timeout=left)
                for robot in sorted(seen) if "daemon" in seen[robot]}
     status = {}
     for robot, replies in pending.items():
@@ -128,6 +175,12 @@ def fleet_rows(session, timeout: float) -> list[dict]:
             if reply.ok is not None:
                 status[robot] = json.loads(reply.ok.payload.to_string())
                 break
+    for robot in pending:
+        left = deadline - time.monotonic()
+        if robot not in status and left > 0:
+            res = query_json(session, f"crawl/{robot}/status", None, left)
+            if res and res[0]:
+                status[robot] = res[1]
     rows = []
     for robot in sorted(seen):
         st, alive = status.get(robot), seen[robot]
@@ -139,17 +192,26 @@ def fleet_rows(session, timeout: float) -> list[dict]:
                        bridge_age_ms=b.get("age_ms"),
                        loop_jitter_p99_us=lp.get("jitter_us", {}).get("p99"),
                        loop_compute_p99_us=lp.get("compute_us", {}).get("p99"))
+            # a bridge attached to its daemon alone (a robot host whose daemon is a peer of
+            # the router, no gossip) has its token seen by that daemon only: its word counts
+            row["bridge_alive"] = row["bridge_alive"] or bool(b.get("alive"))
         rows.append(row)
     return rows
 
 
 def fleet(args, cfg) -> int:
     connect = args.connect or cfg.zenoh.listen
-    session = open_session((), connect, cfg.zenoh.config_file)
+    t0 = time.monotonic()
     try:
-        rows = fleet_rows(session, args.timeout)
-    finally:
-        session.close()
+        session, refused = _open(connect, cfg, args.timeout), ""
+    except ConnectionError as e:
+        session, refused = None, f": no connection ({e})"
+    rows = []
+    if session is not None:
+        try:
+            rows = fleet_rows(session, max(args.timeout - (time.monotonic() - t0), 0.001))
+        finally:
+            session.close()
     if args.json:
         print(json.dumps({"robots": rows}))
     else:
@@ -163,7 +225,8 @@ def fleet(args, cfg) -> int:
                   f"{_num(r.get('speed')):>5} {_num(r.get('turn')):>5} {bridge:12} "
                   f"{_num(r.get('bridge_age_ms')):>7} {_num(r.get('loop_jitter_p99_us')):>7}")
     if not rows:
-        print(f"no robot seen within {args.timeout:g} s (connect {connect})", file=sys.stderr)
+        print(f"no robot seen in {_waited(t0, None)} (connect {connect}){refused}",
+              file=sys.stderr)
         return 2
     return 0
 

@@ -4,6 +4,8 @@ with --json, the summary object as the last stdout line."""
 
 from __future__ import annotations
 
+import argparse
+import contextlib
 import json
 import logging
 import shutil
@@ -17,6 +19,7 @@ import time
 import numpy as np
 
 from crawld import robots
+from crawld.tools import children
 from crawld.core import phase
 from crawld.telemetry import summary
 from crawld.config import Config
@@ -36,12 +39,15 @@ class Recorder:
         self.pose = np.zeros((n, 7))
         self.roll = np.zeros(n)
         self.y = np.zeros((n, 4))
+        self.odom = np.full((n, 2), np.nan)  # the daemon's odometry x, y (NaN: the robot has none)
         self.fell_at: int | None = None  # the tick the fall fault was first seen on
 
     def __call__(self, d: Daemon, s, q, stiffness) -> None:
         if self.i < self.n:
             self.t[self.i], self.pose[self.i], self.roll[self.i] = s.sim_time, s.pose, s.imu_angle[0]
             self.y[self.i] = d.ctl.cpg.y
+            if d.ctl.odom is not None:
+                self.odom[self.i] = d.ctl.odom.odom.x, d.ctl.odom.odom.y
             self.i += 1
         if self.fell_at is None and d.ctl.fault == "fallen":
             self.fell_at = self.i
@@ -50,6 +56,7 @@ class Recorder:
         """What the first i ticks show (pure: a run cut at tick i would say the same)."""
         out = {"sim_seconds": round(float(self.t[i - 1] - self.t[0]) + period, 4)}
         out.update(summary.summarize(self.t[:i], self.pose[:i], self.roll[:i], self.y[:i]))
+        out.update(summary.odometry(self.pose[:i], self.odom[:i]))  # against ground truth
         out["fell"] = self.fell_at is not None and self.fell_at <= i
         return out
 
@@ -78,27 +85,76 @@ def _die_with_parent() -> None:
     ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
 
 
-def run_sim(args, cfg: Config, interrupted: threading.Event | None = None) -> dict:
+LINKS = ("zenoh", "inproc")
+# `crawld sim`'s options as the CLI defaults them: a caller's Namespace (sweep, tune, bench)
+# names only what it sets
+DEFAULTS = {"seed": None, "speed": None, "turn": None, "vx": None, "wz": None, "gait": None,
+            "realtime": False, "rerun": None, "checkpoints": None, "config": None, "set": [],
+            "engine": "pybullet", "link": "zenoh", "transport": "tcp"}
+
+
+def run_sim(args, cfg: Config, interrupted: threading.Event | None = None,
+            on_tick=()) -> dict:
     """The run, stopped early (the summary then covers the time simulated) once `interrupted`
-    is set."""
+    is set. on_tick: more of the daemon's hooks f(daemon, sensor, q, stiffness), after the
+    Recorder (crawld.tools.evaluate keeps every tick's arrays). args.link (default zenoh): the bridge a child process over zenoh, or in this
+    process (crawld.link.inproc, lockstep only)."""
     interrupted = interrupted or threading.Event()
+    args = argparse.Namespace(**{**DEFAULTS, **vars(args)})
     if not 0 < args.seconds <= 86400:  # NaN fails too
         raise ValueError(f"--seconds {args.seconds}: allowed: more than 0, at most 86400")
     every = getattr(args, "checkpoints", None)
     if every is not None and not 0 < every <= args.seconds:
         raise ValueError(f"--checkpoints {every}: allowed: more than 0, at most --seconds")
-    robot = cfg.robot.name
+    link = getattr(args, "link", "zenoh")
+    if link not in LINKS:
+        raise ValueError(f"--link {link!r}: allowed: {', '.join(LINKS)}")
+    if link == "inproc" and args.realtime:
+        raise ValueError("--link inproc is lockstep only: drop --realtime, or use --link zenoh")
+    if link == "inproc":
+        return _run(args, cfg, interrupted, every, on_tick, _inproc)
     # the daemon ↔ bridge link: TCP loopback, or Unix sockets in a folder of our own
     sockets = tempfile.mkdtemp(prefix="crawld-sim-")
     try:
-        return _run(args, cfg, interrupted, robot, every, sockets)
+        return _run(args, cfg, interrupted, every, on_tick, lambda *a: _zenoh(*a, sockets))
     finally:
         shutil.rmtree(sockets, ignore_errors=True)
 
 
-def _run(args, cfg: Config, interrupted: threading.Event, robot: str, every, sockets: str) -> dict:
+@contextlib.contextmanager
+def _zenoh(args, cfg: Config, seed: int, make_daemon, sockets: str):
+    """A `crawld bridge sim|mujoco` child and our zenoh session to it: yields the daemon and
+    whether the bridge still runs."""
     transport = getattr(args, "transport", "tcp")
     d_ep, b_ep = local_endpoint(transport, sockets), local_endpoint(transport, sockets)
+    bridge = spawn_bridge(args, cfg.robot.name, b_ep, d_ep, not args.realtime, seed)
+    session = open_session([d_ep], [b_ep])
+    try:
+        yield make_daemon(session=session), lambda: bridge.poll() is None
+    finally:
+        children.stop([bridge])
+        session.close()
+
+
+@contextlib.contextmanager
+def _inproc(args, cfg: Config, seed: int, make_daemon):
+    """The bridge's World and SimBridge in this process, on the in-process link."""
+    from bridges.sim.bridge import SimBridge, make_world
+    from crawld.link.inproc import InprocLink
+
+    world = make_world(getattr(args, "engine", "pybullet"), cfg, seed)
+    try:
+        link = InprocLink(cfg.robot.name, robots.get(cfg.robot.model).n_joints)
+        bridge = SimBridge(world, link, cfg, lockstep=True)
+        link.answer = bridge.answer
+        bridge.start()
+        yield make_daemon(link=link), lambda: True
+    finally:
+        world.close()
+
+
+def _run(args, cfg: Config, interrupted: threading.Event, every, on_tick, bridged) -> dict:
+    robot = cfg.robot.name
     seed = args.seed if args.seed is not None else cfg.sim.seed
     lockstep = not args.realtime
     from crawld.telemetry import stream as tm
@@ -106,52 +162,22 @@ def _run(args, cfg: Config, interrupted: threading.Event, robot: str, every, soc
     # a bad --rerun spec fails here, before anything is spawned
     telemetry = tm.start(args.rerun or cfg.telemetry.rerun, cfg.telemetry, robot,
                          lossless=not args.realtime, model=robots.get(cfg.robot.model))
-    bridge = spawn_bridge(args, robot, b_ep, d_ep, lockstep, seed)
-    session = open_session([d_ep], [b_ep])
-    d = None
+    made: list[Daemon] = []
+
+    def make_daemon(session=None, link=None) -> Daemon:
+        made.append(Daemon(cfg, session, robot, lockstep=lockstep, telemetry=telemetry,
+                           rng=np.random.default_rng(seed), link=link))
+        return made[0]
+
     try:
-        d = Daemon(cfg, session, robot, lockstep=lockstep, telemetry=telemetry,
-                   rng=np.random.default_rng(seed))
-        n_ticks = int(round(args.seconds * cfg.loop.rate_hz))
-        rec = Recorder(n_ticks)
-        d.on_tick.append(rec)
-        refused: list[str] = []
-
-        def starter(dd: Daemon, *_):  # on the first tick: the controller has a sample now
-            dd.on_tick.remove(starter)
-            vel = None
-            if args.vx is not None or args.wz is not None:
-                vel = json.dumps({"vx": args.vx if args.vx is not None else
-                                  float(np.interp(1.0, *zip(*cfg.commands.speed_curve))),
-                                  "wz": args.wz or 0.0})
-            for field, value in (("speed", args.speed), ("turn", args.turn), ("vel", vel),
-                                 ("gait", args.gait), ("mode", "start")):
-                if value is not None:
-                    ok, reply = dd.handle(field, str(value).encode())
-                    if not ok:
-                        refused.append(reply["error"])
-                        return
-
-        d.on_tick.append(starter)
-        log.info(realtime_setup(cfg.loop))
-        wall0 = time.perf_counter()
-        with gc_guard(cfg.loop.gc_freeze):
-            d.run(until=lambda dd: rec.i >= n_ticks or refused or bridge.poll() is not None
-                  or interrupted.is_set())
-        wall = time.perf_counter() - wall0
-        if refused:
-            raise ValueError(refused[0])
+        with bridged(args, cfg, seed, make_daemon) as (d, bridge_runs):
+            try:
+                rec, wall = _drive(args, cfg, d, bridge_runs, interrupted, on_tick)
+            finally:
+                d.close()  # before its session
     finally:
-        if d is not None:
-            d.close()
-        elif telemetry is not None:
+        if not made and telemetry is not None:
             telemetry.close()
-        bridge.terminate()
-        try:
-            bridge.wait(10)
-        except subprocess.TimeoutExpired:
-            bridge.kill()
-        session.close()
     if rec.i < 2:
         raise RuntimeError("interrupted before the first control period" if interrupted.is_set()
                            else "sim bridge stopped before the run finished")
@@ -160,16 +186,82 @@ def _run(args, cfg: Config, interrupted: threading.Event, robot: str, every, soc
         ticks = [round(k * every * cfg.loop.rate_hz) for k in range(1, int(args.seconds / every) + 1)]
         out["checkpoints"] = [rec.summary(i, d.period) for i in ticks if 2 <= i < rec.i]
     st = d.ctl.snapshot()
-    out["yaw_rate_cmd_dps"] = st["yaw_rate_cmd_dps"]
+    for k in ("yaw_rate_cmd_dps", "steering_saturated", "yaw_rate_window_dps", "steering_limit_frac"):
+        out[k] = st[k]  # steering_saturated: the controller's own verdict (crawld.core.saturation)
     out["heading_estimate_deg"] = st["heading_deg"]
     out["knee_lift"] = st["knee_lift"]  # switched in on a gripping floor (crawld.core.grip)
+    out["protect"] = st["protect"]  # state, reason, each joint's peak temperature, battery
+    out["protect"]["timeline"] = [list(e) for e in d.ctl.protect.timeline]  # its state changes
     if args.vx is not None:
         out["speed_cmd_mps"] = args.vx
     out["realtime_factor"] = round(out["sim_seconds"] / wall, 3) if wall > 0 else None
     out["loop"] = d.ticker.summary()
     out["seed"] = seed
     out["engine"] = getattr(args, "engine", "pybullet")
+    out["link"] = getattr(args, "link", "zenoh")
     return out
+
+
+def _drive(args, cfg: Config, d: Daemon, bridge_runs, interrupted: threading.Event, on_tick):
+    """The daemon's own loop until the run's ticks are recorded: (the Recorder, wall s)."""
+    n_ticks = int(round(args.seconds * cfg.loop.rate_hz))
+    rec = Recorder(n_ticks)
+    d.on_tick += [rec, *on_tick]  # the starter last: it removes itself while the hooks run
+    refused: list[str] = []
+
+    def starter(dd: Daemon, *_):  # on the first tick: the controller has a sample now
+        dd.on_tick.remove(starter)
+        vel = None
+        if args.vx is not None or args.wz is not None:
+            vel = json.dumps({"vx": args.vx if args.vx is not None else
+                              float(np.interp(1.0, *zip(*cfg.commands.speed_curve))),
+                              "wz": args.wz or 0.0})
+        for field, value in (("speed", args.speed), ("turn", args.turn), ("vel", vel),
+                             ("gait", args.gait), ("mode", "start")):
+            if value is not None:
+                ok, reply = dd.handle(field, str(value).encode())
+                if not ok:
+                    refused.append(reply["error"])
+                    return
+
+    d.on_tick.append(starter)
+    # Lockstep is not real time: it never waits on the clock (on the inproc link the physics
+    # runs in this loop), and as SCHED_FIFO it took whole cores from every other process
+    log.info(realtime_setup(cfg.loop) if args.realtime
+             else "lockstep: SCHED_OTHER, not real time")
+    wall0 = time.perf_counter()
+    stall = Stall(STALL_S)
+    with gc_guard(cfg.loop.gc_freeze):
+        d.run(until=lambda dd: rec.i >= n_ticks or refused or not bridge_runs()
+              or interrupted.is_set() or stall(rec.i))
+    wall = time.perf_counter() - wall0
+    if refused:
+        raise ValueError(refused[0])
+    if stall.hit:
+        raise RuntimeError(f"the sim stalled: no control period for {STALL_S:g} s after "
+                           f"{rec.i} of {n_ticks} (bridge {'running' if bridge_runs() else 'gone'}"
+                           f", {d.samples} samples, {d.commands_resent} commands resent)")
+    return rec, wall
+
+
+PEAKS_SHOWN = 4  # joints in the summary's peak-temperature line
+STALL_S = 120.0  # wall s without a recorded control period (the bridge's start-up included)
+
+
+class Stall:
+    """True once `count` has not moved for `after_s` of wall time: a lockstep run that stopped
+    making progress ends with an error instead of waiting for ever."""
+
+    def __init__(self, after_s: float):
+        self.after_s, self.hit = after_s, False
+        self._count, self._since = -1, time.monotonic()
+
+    def __call__(self, count: int) -> bool:
+        now = time.monotonic()
+        if count != self._count:
+            self._count, self._since = count, now
+        self.hit = now - self._since > self.after_s
+        return self.hit
 
 
 def main(args, cfg: Config) -> int:
@@ -207,6 +299,14 @@ def main(args, cfg: Config) -> int:
     lp = res["loop"]
     print(f"loop: {lp['ticks']} ticks at {lp['rate_hz']:g} Hz, compute p50 "
           f"{lp['compute_us']['p50']} µs p99 {lp['compute_us']['p99']} µs")
+    pr = res["protect"]
+    peaks = sorted(pr["peak_temperature_c"].items(), key=lambda jt: -jt[1])
+    hottest = ", ".join(f"{j} {t:.1f}" for j, t in peaks[:PEAKS_SHOWN]) or "unknown"
+    if len(peaks) > PEAKS_SHOWN:  # the iCub has 32: --json has every one
+        hottest += f" (the hottest {PEAKS_SHOWN} of {len(peaks)})"
+    print(f"protection: {pr['state']}" + (f" ({pr['reason']})" if pr["reason"] else "")
+          + ("" if pr["battery"] is None else f", battery {pr['battery']:.3f}")
+          + "; peak °C: " + hottest)
     for cp in res.get("checkpoints", []):
         print(f"first {cp['sim_seconds']:.1f} s: distance {cp['distance_m']:+.3f} m, heading "
               f"{cp['heading_change_deg']:+.1f}°, fell {cp['fell']}")

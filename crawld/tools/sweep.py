@@ -1,7 +1,8 @@
 """`crawld sweep`: a speed × turn grid of lockstep PyBullet runs in parallel processes.
 
-Each grid point is one crawld.tools.evaluate run (the `crawld sim` control path without zenoh, same
-result for the same seed, cfg.sim.seed) of --seconds. Speeds are not limited to the command
+Each grid point is one crawld.tools.evaluate run (`crawld sim --link inproc`: the daemon's tick
+and the bridge's world in one process, the same result as over zenoh for the same seed,
+cfg.sim.seed) of --seconds. Speeds are not limited to the command
 range: the sweep is how that range is measured. Writes into --out:
   sweep.csv             one row per point (the summary fields plus turn rate, period, duty,
                         phase-lag error and the pitch/roll limit-cycle variation)
@@ -26,19 +27,28 @@ from crawld.config import Config
 
 COLUMNS = ("speed", "turn", "omega_stance", "omega_swing", "seed", "seconds", "distance_m",
            "lateral_m", "heading_change_deg", "steady_speed_mps", "turn_rate_dps", "yaw_rate_cmd_dps",
-           "fell",
+           "steering_saturated", "yaw_rate_window_dps", "steering_limit_frac", "fell",
            "max_roll_deg", "lag_RArm", "lag_LLeg", "lag_RLeg", "lag_error_deg", "period_s",
            "duty", "pitch_variation", "roll_variation")
 
 
 def parse_list(text: str, name: str, lo: float, hi: float, lo_open: bool = False,
                kind: type = float) -> list:
-    """'0.5,1,1.5' → [0.5, 1.0, 1.5] (kind int: integers); every value finite and in range,
-    else ValueError naming the option."""
+    """'0.5,1,1.5' → [0.5, 1.0, 1.5] (kind int: integers), or a range of floats 'A:B:STEP'
+    ('0.3:1.6:0.05', B included); every value finite and in range, else ValueError naming the
+    option."""
     what, fmt = ("integers", str) if kind is int else ("numbers", lambda v: f"{v:g}")
     allowed = f"comma-separated {what} in {'(' if lo_open else '['}{fmt(lo)}, {fmt(hi)}]"
+    if kind is float:
+        allowed += " or A:B:STEP"
     try:
-        values = [kind(v) for v in text.split(",") if v.strip()]
+        if kind is float and ":" in text:
+            a, b, step = (float(v) for v in text.split(":"))
+            if not (math.isfinite(a) and math.isfinite(b) and step > 0 and b >= a):
+                raise ValueError
+            values = [round(a + k * step, 9) for k in range(int(math.floor((b - a) / step + 1e-6)) + 1)]
+        else:
+            values = [kind(v) for v in text.split(",") if v.strip()]
     except ValueError:
         raise ValueError(f"--{name} {text!r}: allowed: {allowed}") from None
     bad = [v for v in values if not (math.isfinite(v) and (lo < v if lo_open else lo <= v) and v <= hi)]
@@ -64,7 +74,8 @@ def point(cfg: Config, speed: float, turn: float, seconds: float, seed: int | No
         **{k: s[k] for k in ("distance_m", "lateral_m", "heading_change_deg", "steady_speed_mps",
                              "fell", "max_roll_deg")},
         "turn_rate_dps": s["yaw_rate_dps"],  # ground truth, over whole cycles (crawld.telemetry.summary)
-        "yaw_rate_cmd_dps": s["yaw_rate_cmd_dps"],
+        **{k: s[k] for k in ("yaw_rate_cmd_dps", "steering_saturated", "yaw_rate_window_dps",
+                             "steering_limit_frac")},
         **{f"lag_{k}": lags.get(k, math.nan) for k in ("RArm", "LLeg", "RLeg")},
         "lag_error_deg": phase.lag_error(lags, gaits.expected_lags(cfg.cpg.gait)) if lags else math.nan,
         "period_s": phase.period(t, y[:, 0], since=t[half]),
@@ -119,7 +130,7 @@ def tracked(row: dict) -> bool:
 
 def tracking_table(rows: list[dict]) -> str:
     """Markdown: per speed and turn, the set-point and each seed's measured yaw rate (°/s);
-    ✗ marks a run outside `tracked`."""
+    ✗ marks a run outside `tracked`, S one whose summary says steering_saturated."""
     seeds = sorted({r["seed"] for r in rows})
     head = ("| speed | turn | set-point °/s | " + " | ".join(f"seed {n}" for n in seeds)
             + " | steady m/s |\n|---|---|---|" + "---|" * len(seeds) + "---|")
@@ -128,7 +139,8 @@ def tracking_table(rows: list[dict]) -> str:
                                key=lambda r: (r["speed"], r["turn"])):
         rs = list(rs)
         want = rs[0].get("yaw_rate_cmd_dps")
-        cells = [f"{r['turn_rate_dps']:+.2f}{'' if tracked(r) else ' ✗'}" for r in rs]
+        cells = [f"{r['turn_rate_dps']:+.2f}{'' if tracked(r) else ' ✗'}"
+                 f"{' S' if r.get('steering_saturated') else ''}" for r in rs]
         v = np.mean([r["steady_speed_mps"] for r in rs])
         lines.append(f"| {sp:g} | {t:+g} | {'—' if want is None else f'{want:+.2f}'} | "
                      + " | ".join(cells) + f" | {v:.3f} |")

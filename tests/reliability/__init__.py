@@ -14,7 +14,6 @@ import math
 import signal
 import threading
 import time
-from collections import deque
 
 import numpy as np
 import zenoh
@@ -100,14 +99,13 @@ class Stack:
         self.obs = Observer(robot, [self.d_ep, self.b_ep])
 
     def start_bridge(self, *extra: str):
-        self.bridge = drained(self.procs("bridge", self.bridge_kind, "--realtime", "--robot",
-                                         self.robot, "--listen", self.b_ep, "--connect", self.d_ep,
-                                         *extra))
+        self.bridge = self.procs("bridge", self.bridge_kind, "--realtime", "--robot", self.robot,
+                                 "--listen", self.b_ep, "--connect", self.d_ep, *extra)
         return self.bridge
 
     def start_daemon(self, *extra: str):
-        self.daemon = drained(self.procs("run", "--bridge", "sim", "--robot", self.robot,
-                                         "--listen", self.d_ep, "--connect", self.b_ep, *extra))
+        self.daemon = self.procs("run", "--bridge", "sim", "--robot", self.robot,
+                                 "--listen", self.d_ep, "--connect", self.b_ep, *extra)
         return self.daemon
 
     def wait_connected(self, timeout: float = 60.0) -> dict:
@@ -146,22 +144,6 @@ class Stack:
 
     def close(self) -> None:
         self.obs.close()
-
-
-def drained(proc):
-    """Read a Proc's output as it comes (a full pipe would block the process's logging: the
-    daemon logs every refused command), keeping the last lines in proc.tail."""
-    proc.tail = deque(maxlen=200)
-
-    def pump():
-        for line in proc.p.stdout:
-            proc.tail.append(line)
-    threading.Thread(target=pump, daemon=True).start()
-    return proc
-
-
-def tail(proc) -> str:
-    return "".join(proc.tail)
 
 
 def sigkill(proc) -> float:

@@ -16,7 +16,7 @@ from crawld.daemon import commands
 from crawld.daemon.commands import GAITS, MODES, CommandError
 
 from ..conftest import endpoint, wait_for
-from . import CFG, Observer, drained
+from . import CFG, Observer
 
 FIELDS = ("speed", "turn", "gait", "mode")
 ROBOT = "fuzz"
@@ -41,7 +41,7 @@ PAYLOADS = (_text.map(lambda t: t.encode("utf-8", "surrogatepass"))
 @pytest.fixture
 def daemon(procs):
     ep = endpoint()
-    p = drained(procs("run", "--robot", ROBOT, "--listen", ep))
+    p = procs("run", "--robot", ROBOT, "--listen", ep)
     obs = Observer(ROBOT, [ep])
     wait_for(obs.status, timeout=30, every=0.1, what="the daemon's status")
     yield p, obs

@@ -9,9 +9,7 @@ import os
 
 import pytest
 
-from crawld.link.zsession import free_port
-
-from ..conftest import ROOT, Router, point_at, run_cli, wait_for
+from ..conftest import ROOT, ctl_fleet, fleet_modes, run_cli, wait_for
 
 ROBOTS = ("nao1", "nao2", "nao3", "nao4")
 TOML = os.path.join(ROOT, "deploy", "crawld.toml")  # as the units run: clients of the router
@@ -20,35 +18,27 @@ COMMON = ("--config", TOML, "--set", "loop.mlockall=false", "--set", "loop.rt_pr
 
 
 @pytest.fixture
-def lab(tmp_path, procs):
+def lab(tmp_path, procs, routers):
     r = run_cli("acl", "--robots", ",".join(ROBOTS), "--operator", "bob=*", "--out",
                 str(tmp_path))
     assert r.returncode == 0, r.stderr
-    point_at(tmp_path, free_port())
-    router = Router(tmp_path / "router.json5")
+    routers(tmp_path)
     bridges = {}
-    try:
-        router.expect(b"READY=1")
-        for robot in ROBOTS:
-            bridges[robot] = procs("bridge", "mujoco", "--realtime", "--robot", robot, *COMMON,
-                                   "--set", f"zenoh.config_file={tmp_path}/bridge-{robot}.json5")
-            procs("run", "--bridge", "sim", "--robot", robot, *COMMON,
-                  "--set", f"zenoh.config_file={tmp_path}/daemon-{robot}.json5")
-        yield {"bob": ("--config", TOML, "--set", f"zenoh.config_file={tmp_path}/bob.json5"),
-               "bridges": bridges}
-    finally:
-        router.stop()
+    for robot in ROBOTS:
+        bridges[robot] = procs("bridge", "mujoco", "--realtime", "--robot", robot, *COMMON,
+                               "--set", f"zenoh.config_file={tmp_path}/bridge-{robot}.json5")
+        procs("run", "--bridge", "sim", "--robot", robot, *COMMON,
+              "--set", f"zenoh.config_file={tmp_path}/daemon-{robot}.json5")
+    return {"bob": ("--config", TOML, "--set", f"zenoh.config_file={tmp_path}/bob.json5"),
+            "bridges": bridges}
 
 
 def fleet(lab) -> dict:
-    r = run_cli("ctl", "fleet", "--json", "--timeout", "2", *lab["bob"])
-    if r.returncode != 0:
-        return {}
-    return {row["robot"]: row for row in json.loads(r.stdout.strip().splitlines()[-1])["robots"]}
+    return ctl_fleet("--timeout", "2", *lab["bob"])
 
 
 def modes(lab) -> dict:
-    return {name: (row.get("mode"), row.get("fault")) for name, row in fleet(lab).items()}
+    return fleet_modes("--timeout", "2", *lab["bob"])
 
 
 @pytest.mark.slow

@@ -7,7 +7,7 @@ import time
 import pytest
 
 from ..conftest import wait_for
-from . import CFG, SLACK_TIMEOUT, Stack, ms, sigkill, summary, tail
+from . import CFG, SLACK_TIMEOUT, Stack, ms, sigkill, summary
 
 KILLS = 10
 
@@ -39,7 +39,7 @@ def test_bridge_sigkilled_mid_crawl_ten_times_loss_reported_within_200_ms_daemon
         gone = wait_for(lambda: next((t for t, up in obs.bridge_alive[n_alive:] if not up), None),
                         timeout=5, what="the bridge's liveliness token gone")
         token.append(ms(gone - killed))
-        assert daemon.p.poll() is None, tail(daemon)
+        assert daemon.p.poll() is None, daemon.tail(200)
     print(f"\nbridge SIGKILL → daemon fault 'bridge lost' (mode_since): {summary(loss)}: {loss}")
     print(f"bridge SIGKILL → its liveliness token gone (seen by a third peer): {summary(token)}")
     assert all(0 <= d <= 200 for d in loss), loss
@@ -71,7 +71,7 @@ def test_daemon_sigkilled_mid_crawl_ten_times_bridge_holds_the_last_targets_with
         last = max(c.seq for _, c in obs.commands if c.stamp_ns > started)
         acks = sorted({s.ack for s in frozen})
         assert len(acks) == 1 and last <= acks[0] <= last + 1, (acks, last)
-        assert bridge.p.poll() is None, tail(bridge)
+        assert bridge.p.poll() is None, bridge.tail(200)
     print(f"\ndaemon SIGKILL → bridge watchdog hold applied (watchdog_since, watchdog "
           f"{CFG.bridge.watchdog_ms:g} ms): {summary(hold)}: {hold}")
     assert all(0 <= d <= 200 for d in hold), hold

@@ -11,7 +11,7 @@ import pytest
 from crawld.link.protocol import CONTACT_BITS
 
 from ..conftest import run_cli, wait_for
-from . import CFG, SLACK_TIMEOUT, Stack, tail
+from . import CFG, SLACK_TIMEOUT, Stack
 
 CRAWL_S = 10.0
 UP_S = 20.0  # from `start` lying prone: back up and crawling at least MIN_UP_M in this long
@@ -48,7 +48,7 @@ def ctl(stack, *args):
 
 def falls(stack) -> list[str]:
     """The daemon's own words on why it called a fall."""
-    return [line for line in tail(stack.daemon).splitlines() if "fall:" in line]
+    return [line for line in stack.daemon.output().splitlines() if "fall:" in line]
 
 
 def sim_time(stack) -> float:

@@ -13,6 +13,7 @@ import numpy as np
 
 from crawld.core.rotations import rot_x, rot_y, rot_z
 from crawld.robots.nao.joints import INDEX
+from crawld.robots.spawn import on_hands_and_knees
 
 # Published link offsets, m (NAO H25 documentation, "links").
 NeckOffsetZ = 0.1265
@@ -118,15 +119,6 @@ def spawn_pose(q0: np.ndarray) -> tuple[float, float]:
     knee = [f[s + "KneePitch"][:3, 3] for s in "LR"]  # knee-pad sphere centres, r 0.03
     fist = [(f[s + "WristYaw"] @ np.array([HandOffsetX, 0, -HandOffsetZ, 1]))[:3]
             for s in "LR"]
-
-    def heights(pitch: float) -> tuple[float, float]:
-        r = rot_y(pitch)
-        return (min((r @ x)[2] for x in fist) - 0.022, min((r @ x)[2] for x in knee) - 0.03)
-
-    lo, hi = 0.0, math.pi / 2  # fists above the knees when upright, below when prone
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        fz, kz = heights(mid)
-        lo, hi = (mid, hi) if fz > kz else (lo, mid)
-    pitch = 0.5 * (lo + hi)
-    return -min(heights(pitch)) + 0.002, pitch
+    # fists above the knees when upright, below when prone
+    return on_hands_and_knees([(x, 0.022) for x in fist], [(x, 0.03) for x in knee],
+                              0.0, math.pi / 2)

@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 from crawld.link.zsession import free_port, open_session, query_json
+from crawld.tools import children
 
 ROOT = Path(__file__).resolve().parents[3]
 ROUTER = ROOT / "deploy" / "crawld-router"
@@ -64,15 +65,7 @@ class Procs:
                 raise RuntimeError(f"{p.name} exited {p.returncode}:\n{tail}")
 
     def stop_all(self) -> None:
-        for p in reversed(self.started):
-            if p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-        for p in reversed(self.started):
-            try:
-                p.wait(15)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        children.stop(reversed(self.started), timeout=15)
 
 
 def router(procs: Procs, name: str, config: Path, timeout: float = 30.0) -> subprocess.Popen:

@@ -23,6 +23,7 @@ import numpy as np
 from crawld.robots import NAO as robot
 from crawld.link import protocol
 from crawld.link.zsession import control_publisher, local_endpoint, open_session
+from crawld.tools import children
 
 ROBOT = "bench"
 
@@ -146,12 +147,7 @@ class Echo:
         if self._s is not None:
             self._s.close()
         self._p.stdin.close()
-        self._p.terminate()
-        try:
-            self._p.wait(10)
-        except subprocess.TimeoutExpired:
-            self._p.kill()
-            self._p.wait()
+        children.stop([self._p])
 
 
 def stats(lat: np.ndarray) -> dict:
@@ -172,11 +168,7 @@ def _run_peer(cmd: list[str], ep: str, seconds: float) -> np.ndarray:
         finally:
             session.close()
     finally:
-        p.terminate()
-        try:
-            p.wait(10)
-        except subprocess.TimeoutExpired:
-            p.kill()
+        children.stop([p])
 
 
 def main(args, cfg) -> int:

@@ -24,8 +24,9 @@ import time
 import msgpack
 import numpy as np
 
-from bridges.lola_frames import FRAME_S
-from bridges.virtual_lola import VirtualLola, sensor_map
+from bridges.lola.frames import FRAME_S
+from bridges.lola.virtual import VirtualLola, sensor_map
+from crawld.tools import children
 from crawld.tools.benches.latency import stats
 from crawld.link.zsession import free_port, open_session, query_json
 
@@ -115,17 +116,6 @@ def _listen(path: str) -> socket.socket:
     return srv
 
 
-def _stop(ps) -> None:
-    for p in ps:
-        p.terminate()
-    for p in ps:
-        try:
-            p.wait(10)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait()
-
-
 def _crawl_then_open(d_ep: str, b_ep: str, window_open: threading.Event, errors: list) -> None:
     """ctl start, then open the window once the bridge tracks the daemon's commands."""
     cli = [sys.executable, "-m", "crawld"]
@@ -161,7 +151,7 @@ def main(args, cfg) -> int:
             base = _time_frames(srv, min(seconds, 10.0), opened)
         finally:
             srv.close()
-            _stop([echo])
+            children.stop([echo])
 
         path = os.path.join(tmp, "robocup")
         srv, opened, errors = _listen(path), threading.Event(), []
@@ -179,7 +169,7 @@ def main(args, cfg) -> int:
             out = _time_frames(srv, seconds, opened)
         finally:
             srv.close()
-            _stop(ps)
+            children.stop(ps)
     if errors:
         print(f"bench lola: {'; '.join(errors)}", file=sys.stderr)
         return 1

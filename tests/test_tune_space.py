@@ -1,0 +1,69 @@
+"""`crawld tune`'s options are checked against the config schema before anything runs: a bad
+key or range is refused naming the key and the range the schema allows, and nothing is made."""
+
+from __future__ import annotations
+
+import pytest
+
+from crawld.tools.tune import objectives, space
+from tests.conftest import run_cli
+
+
+@pytest.mark.parametrize("param, says", [
+    ("cpg.omega_stance=0:7", "allowed: 0 < cpg.omega_stance <= 200"),
+    ("cpg.omega_stance=4:300", "allowed: 0 < cpg.omega_stance <= 200"),
+    ("cpg.omega_stance=7:4", "allowed: 0 < cpg.omega_stance <= 200"),
+    ("cpg.omega_stance=4:nan", "allowed: 0 < cpg.omega_stance <= 200"),
+    ("sim.friction=-1:2", "allowed: 0 <= sim.friction <= 10"),
+    ("cpg.omega_stanse=4:7", "cpg.omega_stanse: no such config key (cpg has: a, b, c, mu, "
+                             "omega_stance"),
+    ("cpg=4:7", "cpg: a section, not a key"),
+    ("robot.name=1:2", "robot.name: not a number"),
+    ("sim.seed=0.5:3", "sim.seed is an integer"),
+    ("cpg.omega_stance", "expected KEY=LO:HI"),
+])
+def test_bad_param_is_refused_naming_the_key_and_its_schema_range(param, says):
+    with pytest.raises(ValueError) as e:
+        space.parse_param(param)
+    assert says in str(e.value)
+
+
+def test_a_range_inside_the_schema_is_taken_with_its_type():
+    assert space.parse_param("cpg.omega_swing=10:16") == space.Param("cpg.omega_swing", 10, 16, False)
+    assert space.parse_param("sim.solver_iterations=10:40").integer
+
+
+def test_tune_refuses_bad_options_before_making_anything(tmp_path):
+    out = tmp_path / "t"
+    for args, says in (
+        (("--param", "cpg.omega_stance=4:300"), "allowed: 0 < cpg.omega_stance <= 200"),
+        (("--param", "cpg.omega_stance=4:7", "--param", "cpg.omega_stance=5:6"), "given twice"),
+        (("--param", "cpg.omega_stance=4:7", "--floor", "sim.friction=20"), "sim.friction"),
+        (("--param", "cpg.omega_stance=4:7", "--seeds", "1,x"), "--seeds"),
+        (("--param", "cpg.omega_stance=4:7", "--seconds", "4"), "--seconds 4.0: allowed: 5 to 3600"),
+        (("--param", "cpg.omega_stance=4:7", "--objective", "tracking", "--set",
+          "turn.control=open"), "needs turn.control"),
+    ):
+        r = run_cli("tune", *args, "--out", str(out))
+        assert r.returncode == 1, r.stdout + r.stderr
+        assert says in r.stderr, r.stderr
+    assert not (out / "study.db").exists()
+
+
+def test_every_run_of_a_trial_is_one_case_and_tracking_adds_the_turn_grid():
+    floors = [("sim.friction=0.4",), ("sim.friction=1.8",)]
+    assert [c.label for c in objectives.cases("speed", [1, 2], floors)] == [
+        "seed=1 sim.friction=0.4", "seed=2 sim.friction=0.4",
+        "seed=1 sim.friction=1.8", "seed=2 sim.friction=1.8"]
+    assert len(objectives.cases("tracking", [1], [()])) == len(objectives.TURNS)
+
+
+def test_straight_pays_for_heading_change_per_minute_and_higher_is_better_everywhere():
+    run = {"sim_seconds": 60.0, "steady_speed_mps": 0.12, "heading_change_deg": -5.0,
+           "yaw_rate_dps": 0.5, "yaw_rate_cmd_dps": 1.0, "pitch_variation": 0.1,
+           "roll_variation": 0.3}
+    assert objectives.score("speed", run) == 0.12
+    assert objectives.score("straight", run) == pytest.approx(0.12 - 5 * objectives.STRAIGHT_COST)
+    assert objectives.score("stability", run) == pytest.approx(-0.2)
+    assert objectives.score("tracking", run) == pytest.approx(-0.5)
+    assert objectives.score("stability", {**run, "pitch_variation": None}) is None
