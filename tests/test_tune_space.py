@@ -31,6 +31,11 @@ def test_bad_param_is_refused_naming_the_key_and_its_schema_range(param, says):
 def test_a_range_inside_the_schema_is_taken_with_its_type():
     assert space.parse_param("cpg.omega_swing=10:16") == space.Param("cpg.omega_swing", 10, 16, False)
     assert space.parse_param("sim.solver_iterations=10:40").integer
+    # an optional number (unset: another key decides) is searched as its number
+    assert space.parse_param("sim.bullet_hand_friction=0.1:0.5") == space.Param(
+        "sim.bullet_hand_friction", 0.1, 0.5, False)
+    with pytest.raises(ValueError, match="allowed: 0 <= sim.bullet_hand_friction <= 10"):
+        space.parse_param("sim.bullet_hand_friction=0.1:11")
 
 
 def test_tune_refuses_bad_options_before_making_anything(tmp_path):

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import math
 import tomllib
+import types
+import typing
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -53,7 +55,12 @@ def bounds(key: str) -> tuple[type, float, float, bool, bool]:
     schema's declared constraints (gt/ge/lt/le); ValueError for an unknown or non-numeric key."""
     f = _field(key)
     kind = f.annotation
-    if kind not in (float, int):  # bool is its own annotation; unions and lists are not searched
+    # an optional number (`float | None`: unset means "use another key", as sim.bullet_friction)
+    # is searched as its number: a trial always sets it
+    if typing.get_origin(kind) in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(kind) if a is not type(None)]
+        kind = args[0] if len(args) == 1 else kind
+    if kind not in (float, int):  # bool is its own annotation; other unions and lists are not
         raise ValueError(f"--param {key}: not a number in the config schema "
                          f"({getattr(kind, '__name__', kind)}); only int and float keys are searched")
     lo, hi, lo_open, hi_open = -math.inf, math.inf, True, True
