@@ -38,6 +38,18 @@ def test_a_range_inside_the_schema_is_taken_with_its_type():
         space.parse_param("sim.bullet_hand_friction=0.1:11")
 
 
+def test_trial_0_starts_an_unset_optional_key_from_the_key_it_stands_for():
+    from crawld.config import Config
+    params = [space.parse_param("sim.bullet_friction=0.5:1.5"),
+              space.parse_param("sim.bullet_hand_friction=0.1:0.5")]
+    cfg = Config.model_validate({"sim": {"friction": 0.8}})
+    assert space.current(cfg, params) == {"sim.bullet_friction": 0.8,
+                                          "sim.bullet_hand_friction": 0.8}
+    cfg = Config.model_validate({"sim": {"friction": 0.8, "bullet_friction": 0.6}})
+    assert space.current(cfg, params) == {"sim.bullet_friction": 0.6,
+                                          "sim.bullet_hand_friction": 0.6}
+
+
 def test_tune_refuses_bad_options_before_making_anything(tmp_path):
     out = tmp_path / "t"
     for args, says in (

@@ -26,12 +26,13 @@ class SimConfig(_Section):
     bullet_friction: float | None = Field(None, ge=0, le=10, description=(
         "PyBullet only: lateral friction of every link and the plane in place of sim.friction "
         "(Bullet's hard Coulomb friction against MuJoCo's regularised one; MuJoCo ignores it); "
-        "None: sim.friction"))
+        "None: sim.friction"), json_schema_extra={"unset": "sim.friction"})
     # The iCub's hands stuck and slipped most: with the knees gripping and the hands sliding its
     # pitch cycle has MuJoCo's size and is regular (docs/icub.md, "PyBullet").
     bullet_hand_friction: float | None = Field(None, ge=0, le=10, description=(
         "PyBullet only: lateral friction of the hand-region links (forearm to hand) in place "
-        "of sim.bullet_friction; None: sim.bullet_friction"))
+        "of sim.bullet_friction; None: sim.bullet_friction"),
+        json_schema_extra={"unset": "sim.bullet_friction"})
     kp: float = Field(0.3, gt=0, le=10, description="PyBullet position gain")
     kd: float = Field(1.0, ge=0, le=10, description="PyBullet velocity gain")
     settle_s: float = Field(1.0, ge=0, le=30)

@@ -50,14 +50,21 @@ def _field(key: str):
     return f
 
 
+def _unset_key(f) -> str | None:
+    """The key an optional field's None stands for (its schema's "unset"), or None."""
+    extra = f.json_schema_extra
+    return extra.get("unset") if isinstance(extra, dict) else None
+
+
 def bounds(key: str) -> tuple[type, float, float, bool, bool]:
     """(type, lower, upper, lower open, upper open) of a numeric config key, read from the
     schema's declared constraints (gt/ge/lt/le); ValueError for an unknown or non-numeric key."""
     f = _field(key)
     kind = f.annotation
-    # an optional number (`float | None`: unset means "use another key", as sim.bullet_friction)
-    # is searched as its number: a trial always sets it
-    if typing.get_origin(kind) in (typing.Union, types.UnionType):
+    # an optional number whose unset value is another key's (`"unset": "sim.friction"` in the
+    # schema, as sim.bullet_friction) is searched as its number: a trial always sets it, and
+    # trial 0 starts from the key it falls back to
+    if typing.get_origin(kind) in (typing.Union, types.UnionType) and _unset_key(f):
         args = [a for a in typing.get_args(kind) if a is not type(None)]
         kind = args[0] if len(args) == 1 else kind
     if kind not in (float, int):  # bool is its own annotation; other unions and lists are not
@@ -167,13 +174,15 @@ def build(base: dict, values: dict[str, float], floor: tuple[str, ...] = ()) -> 
 
 def current(cfg: Config, params: list[Param]) -> dict[str, float]:
     """The values the config in effect gives the searched keys (trial 0)."""
-    out = {}
-    for p in params:
-        node = cfg
-        for part in p.key.split("."):
-            node = getattr(node, part)
-        out[p.key] = node
-    return out
+    return {p.key: _value(cfg, p.key) for p in params}
+
+
+def _value(cfg: Config, key: str):
+    """A key's value in effect; an unset optional one is the value of the key it stands for."""
+    node = cfg
+    for part in key.split("."):
+        node = getattr(node, part)
+    return _value(cfg, _unset_key(_field(key))) if node is None else node
 
 
 def parse_floors(texts: list[str], base: dict) -> list[tuple[str, ...]]:
