@@ -84,3 +84,14 @@ def test_straight_pays_for_heading_change_per_minute_and_higher_is_better_everyw
     assert objectives.score("stability", run) == pytest.approx(-0.2)
     assert objectives.score("tracking", run) == pytest.approx(-0.5)
     assert objectives.score("stability", {**run, "pitch_variation": None}) is None
+
+
+def test_a_trial_of_an_icub_tune_runs_the_icub_with_its_own_defaults():
+    # the trial's config is what `crawld sim --config best.toml` would load: the robot model's
+    # defaults.toml under the tune's overlay (without, an iCub trial ran NAO's gait settings)
+    from crawld import config as cfgmod
+    base = space.base_data(None, ["robot.model=icub"])
+    cfg = space.build(base, {"sim.kd": 0.7})
+    want = cfgmod.load(None, ["robot.model=icub", "sim.kd=0.7"])
+    assert cfg == want
+    assert cfg.grip.auto is False and cfg.extended.hip_roll_phase == "swing"

@@ -123,6 +123,13 @@ def load(path: str | Path | None = None, sets: list[str] | tuple = ()) -> Config
             raise ConfigError([f"{path}: not valid TOML: {e}"]) from None
     for s in sets:
         apply_set(data, s)
+    return from_data(data)
+
+
+def from_data(data: dict) -> Config:
+    """A config from a file's and --set's nested dict: the robot model's defaults.toml laid
+    under it, as `load` does (every config a run uses is built here: `crawld tune`'s trials
+    too, or an iCub trial runs without the iCub's own defaults). Raises ConfigError."""
     model = data.get("robot", {}).get("model", "nao") if isinstance(data.get("robot"), dict) else "nao"
     if isinstance(model, str) and model in robot_models():
         data = layered(robot_defaults(model), data)

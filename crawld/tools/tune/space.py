@@ -163,13 +163,9 @@ def overlay(base: dict, values: dict[str, float], floor: tuple[str, ...] = ()) -
 
 
 def build(base: dict, values: dict[str, float], floor: tuple[str, ...] = ()) -> Config:
-    """The config of one run; ConfigError (naming the key) when the schema refuses it."""
-    from pydantic import ValidationError
-
-    try:
-        return Config.model_validate(overlay(base, values, floor))
-    except ValidationError as e:
-        raise cfgmod.ConfigError(cfgmod._explain(e)) from None
+    """The config of one run, the robot model's defaults under it as `crawld sim --config`
+    lays them; ConfigError (naming the key) when the schema refuses it."""
+    return cfgmod.from_data(overlay(base, values, floor))
 
 
 def current(cfg: Config, params: list[Param]) -> dict[str, float]:
