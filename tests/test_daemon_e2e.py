@@ -150,6 +150,28 @@ def test_sigterm_lies_down_then_exits_zero_within_the_rest_time(stack):
         s.close()
 
 
+def test_sigterm_with_the_bridge_stopped_too_exits_zero_without_waiting_out_the_rest(stack):
+    # `systemctl stop` of both units at once: no robot is left to lie down, so the daemon's
+    # rest ends as soon as the bridge is lost, not after the rest's whole duration
+    from crawld.config import Config
+
+    d_cfg = Config().daemon
+    d = stack["d_ep"]
+    assert ctl(d, "start").returncode == 0
+    wait_mode(d, "crawling")
+    t0 = time.monotonic()
+    stack["bridge"].p.send_signal(signal.SIGTERM)
+    stack["daemon"].p.send_signal(signal.SIGTERM)
+    assert stack["bridge"].p.wait(10) == 0, stack["bridge"].tail()
+    rc = stack["daemon"].p.wait(15)
+    took = time.monotonic() - t0
+    assert rc == 0, stack["daemon"].tail()
+    assert "bridge lost" in stack["daemon"].output() or "liveliness token gone" in \
+        stack["daemon"].output(), stack["daemon"].tail()
+    # without the bridge the rest's wait would be rest_s + rest_relax_s + 2 s (7 s)
+    assert took < d_cfg.rest_s, took
+
+
 def test_ctl_wait_start_issued_with_the_bridge_and_daemon_start_gets_it_crawling(procs):
     # the README tour: ctl first, then bridge and daemon come up; the wait covers their start
     d_ep, b_ep = endpoint(), endpoint()

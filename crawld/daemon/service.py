@@ -361,7 +361,9 @@ class Daemon:
 
     def shutdown(self, rest_timeout: float | None = None) -> None:
         """SIGTERM path: rest (lie down, stiffness off), then stop; waits at most the rest's
-        own duration and a margin (a lost bridge must not hold the exit)."""
+        own duration and a margin, and not at all once the bridge is lost (no robot is left to
+        lie down: a bridge stopped with its daemon, as `systemctl stop` of both may do, held
+        the exit for the whole rest time)."""
         self.notifier.stopping()
         if rest_timeout is None:
             d = self.cfg.daemon
@@ -374,7 +376,8 @@ class Daemon:
                     pass
             end = time.monotonic() + rest_timeout
             self.stop.clear()
-            self.run(until=lambda d: d.ctl.rested or time.monotonic() > end)
+            self.run(until=lambda d: d.ctl.rested or d.ctl.last_sensor is None
+                     or time.monotonic() > end)
         self.stop.set()
 
     def close(self) -> None:
