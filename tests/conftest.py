@@ -79,14 +79,18 @@ class Proc:
     def __init__(self, *args: str, env=None):
         self.args = list(args)
         self.log = tempfile.TemporaryFile("w+", encoding="utf-8")
+        self._sent: set[int] = set()
         self.p = subprocess.Popen([sys.executable, "-m", "crawld", *args], cwd=ROOT,
                                   stdout=self.log, stderr=subprocess.STDOUT, text=True,
                                   env={**os.environ, "PYTHONFAULTHANDLER": "1", **(env or {})},
                                   start_new_session=True)  # a crash prints its Python stacks
 
     def stop(self, sig=signal.SIGTERM, timeout: float = 10.0) -> int:
+        """Signal (unless already signalled with it), wait up to timeout, then SIGKILL."""
         if self.p.poll() is None:
-            self.p.send_signal(sig)
+            if sig not in self._sent:
+                self.p.send_signal(sig)
+                self._sent.add(sig)
             try:
                 self.p.wait(timeout)
             except subprocess.TimeoutExpired:
@@ -120,8 +124,15 @@ def procs():
         return p
 
     yield start
+    # all at once, as `systemctl stop` of a robot's units: a daemon whose bridge goes rests no
+    # longer (crawld.daemon.service.Daemon.shutdown), one by one it rested for 5 s each test
     for p in started:
-        code = p.stop(timeout=5)
+        if p.p.poll() is None:
+            p.p.send_signal(signal.SIGTERM)
+            p._sent.add(signal.SIGTERM)
+    deadline = time.monotonic() + 5.0
+    for p in started:
+        code = p.stop(timeout=max(0.1, deadline - time.monotonic()))
         print(f"--- crawld {' '.join(p.args)} (exit {code}):\n{p.tail()}")
         p.log.close()
 
