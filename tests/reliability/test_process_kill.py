@@ -10,6 +10,9 @@ from ..conftest import wait_for
 from . import CFG, SLACK_TIMEOUT, Stack, ms, sigkill, summary
 
 KILLS = 10
+# what is measured is a loss or a hold, not the posture: each of the 20 starts reaches the crawl
+# posture in 0.5 s instead of daemon.posture_s's 2 s (30 s less of a serial test pass)
+QUICK = ("--set", "daemon.posture_s=0.5")
 
 
 @pytest.fixture
@@ -22,7 +25,7 @@ def stack(procs):
 @pytest.mark.slow
 def test_bridge_sigkilled_mid_crawl_ten_times_loss_reported_within_200_ms_daemon_crawls_again(stack):
     obs = stack.obs
-    daemon = stack.start_daemon(*SLACK_TIMEOUT)  # the loss is seen through the liveliness token
+    daemon = stack.start_daemon(*SLACK_TIMEOUT, *QUICK)  # the loss is seen through the liveliness token
     loss, token = [], []
     for i in range(KILLS + 1):
         stack.start_bridge()
@@ -54,7 +57,7 @@ def test_daemon_sigkilled_mid_crawl_ten_times_bridge_holds_the_last_targets_with
     hold = []
     for i in range(KILLS):
         started = time.monotonic_ns()
-        stack.start_daemon(*SLACK_TIMEOUT)  # what is measured here is the bridge's watchdog
+        stack.start_daemon(*SLACK_TIMEOUT, *QUICK)  # what is measured here is the bridge's watchdog
         stack.wait_connected()
         stack.start_crawling()
         killed = sigkill(stack.daemon)
