@@ -194,3 +194,26 @@ def test_ctl_wait_without_a_daemon_exits_2_after_the_wait():
 def test_ctl_without_a_daemon_exits_2():
     r = run_cli("ctl", "--robot", "nobody", "--connect", endpoint(), "--timeout", "0.5", "status")
     assert r.returncode == 2 and "no daemon answered" in r.stderr
+
+
+def test_sigterm_the_moment_the_daemon_is_seen_ends_its_start_up_with_exit_zero(procs):
+    # its liveliness token is out before the loop runs: a supervisor that stops it then (as
+    # soon as it is seen) must get a clean exit, not a process killed by the signal (-15)
+    from crawld.daemon.service import daemon_keys
+
+    for i in range(3):
+        d_ep, ours = endpoint(), endpoint()
+        s = open_session([ours], [])  # the daemon connects to us: its token arrives at once
+        seen = []
+        try:
+            daemon = procs("run", "--bridge", "sim", "--robot", f"{ROBOT}{i}", "--listen", d_ep,
+                           "--connect", ours)
+            sub = s.liveliness().declare_subscriber(
+                daemon_keys(f"{ROBOT}{i}")["alive"],
+                lambda smp: seen.append(daemon.p.send_signal(signal.SIGTERM)))
+            rc = daemon.p.wait(60)
+            sub.undeclare()
+        finally:
+            s.close()
+        assert seen, daemon.tail()
+        assert rc == 0, daemon.tail()

@@ -20,6 +20,11 @@ def main(args, cfg: Config) -> int:
     from crawld.rt import gc_guard, realtime_setup
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    # the signals first: a SIGTERM during start-up (its liveliness token is out before the loop
+    # runs) ends the start-up with exit 0, it does not kill the process (-15)
+    early = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: early.set())
     robot = args.robot or cfg.robot.name
     listen = args.listen or cfg.zenoh.listen
     connect = args.connect or (cfg.zenoh.connect or cfg.zenoh.bridge_listen)
@@ -34,6 +39,8 @@ def main(args, cfg: Config) -> int:
         threading.Thread(target=_autostart, args=(d,), daemon=True).start()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: d.stop.set())
+    if early.is_set():
+        d.stop.set()
     if os.environ.get("CRAWLD_TEST_STALL_ON_USR1"):  # test hook, off unless asked for
         signal.signal(signal.SIGUSR1, lambda *_: setattr(d, "stalled", True))
     log.info(realtime_setup(cfg.loop))
