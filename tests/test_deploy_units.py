@@ -155,6 +155,14 @@ def test_bridge_template_runs_the_instance_backend_with_the_bridge_identity():
     assert svc["User"] == "crawld" and "RestrictRealtime" not in svc
 
 
+def test_the_daemon_is_ordered_after_its_bridge_so_a_stop_lies_the_robot_down_first():
+    # systemd stops in the reverse of the start order: the daemon (its SIGTERM rest) before
+    # the bridge (its SIGTERM stiffness ramp to 0)
+    unit = _unit("crawld.service")["Unit"]
+    assert "crawld-bridge@naoqi.service" in unit["Wants"].split()
+    assert "crawld-bridge@naoqi.service" in unit["After"].split()
+
+
 def test_every_service_needs_the_router_that_enforces_access_control():
     for name in ("crawld.service", "crawld-bridge@.service"):
         unit = _unit(name)["Unit"]
