@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import logging
+import signal
 import threading
 import time
 
@@ -253,3 +254,12 @@ def refuse_other_models(cfg, bridge: str) -> str:
             f"only (its joints, its {'NAOqi' if bridge == 'naoqi' else 'LoLA'} API); "
             "use robot.model = nao, or bridge sim|mujoco for a simulated "
             f"{cfg.robot.model} (docs/icub.md says what a real iCub's bridge needs)")
+
+
+def stop_on_signals() -> threading.Event:
+    """The event SIGTERM and SIGINT set. Installed before the session opens: a signal the moment
+    the bridge's liveliness token is seen ends it cleanly, not by the signal's default (-15)."""
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    return stop

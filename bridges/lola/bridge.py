@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import collections
 import logging
-import signal
 import socket
 import sys
 import threading
@@ -27,7 +26,7 @@ import time
 import msgpack
 import numpy as np
 
-from bridges.common import BridgeServer, Reconnect, refuse_other_models
+from bridges.common import BridgeServer, Reconnect, refuse_other_models, stop_on_signals
 from bridges.lola.frames import (FRAME_S, JOINTS, LOLA_HAS, R_HYP, FrameError,  # noqa: F401
                                  command_frame, parse_frame)
 from bridges.shaper import Shaper
@@ -235,14 +234,12 @@ def main(args, cfg: Config) -> int:
     # every frame must be answered within its 12 ms: the robot's real-time loop, as the sim
     # bridge's; set before the session opens so zenoh's threads share the policy
     log.info(realtime_setup(cfg.loop))
+    stop = stop_on_signals()
     session = open_session(listen, connect, cfg.zenoh.config_file)
     holder: dict = {}
     server = BridgeServer(session, robot_name, "lola", status_extra=lambda: holder["b"].status())
     bridge = LolaBridge(server, cfg)
     holder["b"] = bridge
-    stop = threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
     log.info("lola bridge for %s: socket %s, listen %s, connect %s", robot_name, cfg.lola.socket,
              listen, connect)
     print(f"bridge lola ready robot={robot_name} socket={cfg.lola.socket}", flush=True)

@@ -11,7 +11,6 @@ from __future__ import annotations
 import collections
 import logging
 import math
-import signal
 import sys
 import threading
 import time
@@ -21,7 +20,7 @@ from pydantic import ValidationError
 
 from bridges.naoqi import backends as nb
 from bridges.naoqi.health import HealthReader
-from bridges.common import BridgeServer, Reconnect, refuse_other_models
+from bridges.common import BridgeServer, Reconnect, refuse_other_models, stop_on_signals
 from bridges.shaper import Shaper
 from crawld.link import protocol
 from crawld.robots import NAO as robot
@@ -230,15 +229,13 @@ def main(args, cfg: Config) -> int:
     import qi
 
     qi.logging.setFilters("-qi.path.sdklayout")  # "No Application was created": expected
+    stop = stop_on_signals()
     session = open_session(listen, connect, cfg.zenoh.config_file)
     holder: dict = {}
     server = BridgeServer(session, robot_name, cfg.naoqi.backend,
                           status_extra=lambda: holder["b"].status())
     bridge = NaoqiBridge(server, cfg)
     holder["b"] = bridge
-    stop = threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
     log.info("naoqi bridge for %s: NAOqi %s, backend %s, %g Hz, listen %s, connect %s",
              robot_name, cfg.naoqi.url, cfg.naoqi.backend, cfg.naoqi.rate_hz, listen, connect)
     print(f"bridge naoqi ready robot={robot_name} url={cfg.naoqi.url}", flush=True)

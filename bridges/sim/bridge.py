@@ -12,13 +12,12 @@ from __future__ import annotations
 import logging
 import math
 import queue
-import signal
 import threading
 import time
 
 import numpy as np
 
-from bridges.common import BridgeServer, Watchdog, parse_json_object
+from bridges.common import BridgeServer, Watchdog, parse_json_object, stop_on_signals
 from crawld.config import Config
 from crawld.link.zsession import open_session
 
@@ -240,15 +239,13 @@ def main(args, cfg: Config) -> int:
         # 100-200 ms gaps in the sensor stream (past daemon.bridge_timeout_ms); set before the
         # session opens so zenoh's threads share the policy (no priority inversion on the GIL).
         log.info(realtime_setup(cfg.loop))
+    stop = stop_on_signals()
     session = open_session(listen, connect, cfg.zenoh.config_file)
     holder: dict = {}
     server = BridgeServer(session, robot, "sim", status_extra=lambda: holder["b"].status(),
                           n_joints=world.robot.n_joints)
     bridge = SimBridge(world, server, cfg, lockstep=bool(args.lockstep))
     holder["b"] = bridge
-    stop = threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
     log.info("sim bridge (%s) for %s: %s, listen %s, connect %s", engine, robot,
              "lockstep" if args.lockstep else "realtime", listen, connect)
     print(f"bridge sim ready robot={robot} mode={'lockstep' if args.lockstep else 'realtime'} "
