@@ -17,7 +17,7 @@ import zenoh
 
 from crawld.link import protocol
 from crawld.robots import NAO
-from crawld.link.zsession import control_publisher, reply_json
+from crawld.link.zsession import control_publisher, open_session, reply_json
 
 log = logging.getLogger("crawld.bridge")
 
@@ -257,9 +257,43 @@ def refuse_other_models(cfg, bridge: str) -> str:
 
 
 def stop_on_signals() -> threading.Event:
-    """The event SIGTERM and SIGINT set. Installed before the session opens: a signal the moment
-    the bridge's liveliness token is seen ends it cleanly, not by the signal's default (-15)."""
+    """The event SIGTERM and SIGINT set. `serve` installs it before the session opens: a signal
+    the moment the bridge's liveliness token is seen ends it cleanly, not by its default (-15)."""
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
     return stop
+
+
+def serve(args, cfg, kind: str, backend: str, make_bridge, ready: str, describe: str,
+          n_joints: int | None = None, gc_freeze: bool = False) -> int:
+    """A bridge process's life, the same for every bridge: signals first (stop_on_signals),
+    the session, one BridgeServer whose status carries the bridge's own, the log and ready
+    lines, `bridge.run(stop)` until SIGTERM, its `safe_stop()` and `close()` where it has them,
+    then the server and the session.
+    `make_bridge(server)` builds the bridge; `ready` ends the "bridge KIND ready robot=R ..."
+    line that tests and scripts wait on; `describe` is the log line's middle."""
+    from crawld.rt import gc_guard
+
+    robot = args.robot or cfg.robot.name
+    listen = args.listen or cfg.zenoh.bridge_listen
+    connect = args.connect or cfg.zenoh.listen
+    stop = stop_on_signals()
+    session = open_session(listen, connect, cfg.zenoh.config_file)
+    holder: dict = {}
+    server = BridgeServer(session, robot, backend, status_extra=lambda: holder["b"].status(),
+                          n_joints=n_joints)
+    bridge = holder["b"] = make_bridge(server)
+    log.info("%s bridge for %s: %s, listen %s, connect %s", kind, robot, describe, listen, connect)
+    print(f"bridge {kind} ready robot={robot} {ready}", flush=True)
+    try:
+        with gc_guard(gc_freeze):
+            bridge.run(stop)
+        if hasattr(bridge, "safe_stop"):
+            bridge.safe_stop()
+    finally:
+        if hasattr(bridge, "close"):
+            bridge.close()
+        server.close()
+        session.close()
+    return 0

@@ -26,7 +26,7 @@ import time
 import msgpack
 import numpy as np
 
-from bridges.common import BridgeServer, Reconnect, refuse_other_models, stop_on_signals
+from bridges.common import BridgeServer, Reconnect, refuse_other_models, serve
 from bridges.lola.frames import (FRAME_S, JOINTS, LOLA_HAS, R_HYP, FrameError,  # noqa: F401
                                  command_frame, parse_frame)
 from bridges.shaper import Shaper
@@ -203,6 +203,11 @@ class LolaBridge:
         except (OSError, StreamError) as e:
             log.warning("safe stop: %s", e)
 
+    def close(self) -> None:
+        if self.sock is not None:
+            self.sock.close()
+            self.sock = None
+
     def status(self) -> dict:
         now = time.monotonic()
         return {
@@ -217,8 +222,7 @@ class LolaBridge:
 
 
 def main(args, cfg: Config) -> int:
-    from crawld.link.zsession import open_session
-
+    
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     why = refuse_other_models(cfg, "lola")
     if why:
@@ -226,30 +230,11 @@ def main(args, cfg: Config) -> int:
         return 2
     if args.socket:
         cfg = cfg.model_copy(update={"lola": cfg.lola.model_copy(update={"socket": args.socket})})
-    robot_name = args.robot or cfg.robot.name
-    listen = args.listen or cfg.zenoh.bridge_listen
-    connect = args.connect or cfg.zenoh.listen
-    from crawld.rt import gc_guard, realtime_setup
+    from crawld.rt import realtime_setup
 
     # every frame must be answered within its 12 ms: the robot's real-time loop, as the sim
     # bridge's; set before the session opens so zenoh's threads share the policy
     log.info(realtime_setup(cfg.loop))
-    stop = stop_on_signals()
-    session = open_session(listen, connect, cfg.zenoh.config_file)
-    holder: dict = {}
-    server = BridgeServer(session, robot_name, "lola", status_extra=lambda: holder["b"].status())
-    bridge = LolaBridge(server, cfg)
-    holder["b"] = bridge
-    log.info("lola bridge for %s: socket %s, listen %s, connect %s", robot_name, cfg.lola.socket,
-             listen, connect)
-    print(f"bridge lola ready robot={robot_name} socket={cfg.lola.socket}", flush=True)
-    try:
-        with gc_guard(cfg.loop.gc_freeze):
-            bridge.run(stop)
-        bridge.safe_stop()
-    finally:
-        if bridge.sock is not None:
-            bridge.sock.close()
-        server.close()
-        session.close()
-    return 0
+    return serve(args, cfg, "lola", "lola", lambda server: LolaBridge(server, cfg),
+                 ready=f"socket={cfg.lola.socket}", describe=f"socket {cfg.lola.socket}",
+                 gc_freeze=cfg.loop.gc_freeze)

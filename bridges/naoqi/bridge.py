@@ -20,12 +20,11 @@ from pydantic import ValidationError
 
 from bridges.naoqi import backends as nb
 from bridges.naoqi.health import HealthReader
-from bridges.common import BridgeServer, Reconnect, refuse_other_models, stop_on_signals
+from bridges.common import BridgeServer, Reconnect, refuse_other_models, serve
 from bridges.shaper import Shaper
 from crawld.link import protocol
 from crawld.robots import NAO as robot
 from crawld.config import Config, NaoqiConfig
-from crawld.link.zsession import open_session
 
 log = logging.getLogger("crawld.bridge.naoqi")
 
@@ -223,26 +222,10 @@ def main(args, cfg: Config) -> int:
     if naoqi_cfg.user and naoqi_cfg.url.startswith("tcp://"):
         log.warning("naoqi.user is set but %s is not tcps://: NAOqi 2.9 takes credentials "
                     "on tcps://HOST:9503", naoqi_cfg.url)
-    robot_name = args.robot or cfg.robot.name
-    listen = args.listen or cfg.zenoh.bridge_listen
-    connect = args.connect or cfg.zenoh.listen
     import qi
 
     qi.logging.setFilters("-qi.path.sdklayout")  # "No Application was created": expected
-    stop = stop_on_signals()
-    session = open_session(listen, connect, cfg.zenoh.config_file)
-    holder: dict = {}
-    server = BridgeServer(session, robot_name, cfg.naoqi.backend,
-                          status_extra=lambda: holder["b"].status())
-    bridge = NaoqiBridge(server, cfg)
-    holder["b"] = bridge
-    log.info("naoqi bridge for %s: NAOqi %s, backend %s, %g Hz, listen %s, connect %s",
-             robot_name, cfg.naoqi.url, cfg.naoqi.backend, cfg.naoqi.rate_hz, listen, connect)
-    print(f"bridge naoqi ready robot={robot_name} url={cfg.naoqi.url}", flush=True)
-    try:
-        bridge.run(stop)
-        bridge.safe_stop()
-    finally:
-        server.close()
-        session.close()
-    return 0
+    n = cfg.naoqi
+    return serve(args, cfg, "naoqi", n.backend, lambda server: NaoqiBridge(server, cfg),
+                 ready=f"url={n.url}",
+                 describe=f"NAOqi {n.url}, backend {n.backend}, {n.rate_hz:g} Hz")

@@ -17,9 +17,8 @@ import time
 
 import numpy as np
 
-from bridges.common import BridgeServer, Watchdog, parse_json_object, stop_on_signals
+from bridges.common import BridgeServer, Watchdog, parse_json_object, serve
 from crawld.config import Config
-from crawld.link.zsession import open_session
 
 log = logging.getLogger("crawld.bridge.sim")
 
@@ -218,9 +217,6 @@ def make_world(engine: str, cfg: Config, seed: int | None = None, gui: bool = Fa
 def main(args, cfg: Config) -> int:
     engine = "mujoco" if args.bridge_kind == "mujoco" else "pybullet"
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    robot = args.robot or cfg.robot.name
-    listen = args.listen or cfg.zenoh.bridge_listen
-    connect = args.connect or cfg.zenoh.listen
     seed = args.seed if args.seed is not None else cfg.sim.seed
     if args.gui and engine == "mujoco":
         log.error("--gui is PyBullet's window; the MuJoCo bridge runs headless")
@@ -239,20 +235,8 @@ def main(args, cfg: Config) -> int:
         # 100-200 ms gaps in the sensor stream (past daemon.bridge_timeout_ms); set before the
         # session opens so zenoh's threads share the policy (no priority inversion on the GIL).
         log.info(realtime_setup(cfg.loop))
-    stop = stop_on_signals()
-    session = open_session(listen, connect, cfg.zenoh.config_file)
-    holder: dict = {}
-    server = BridgeServer(session, robot, "sim", status_extra=lambda: holder["b"].status(),
-                          n_joints=world.robot.n_joints)
-    bridge = SimBridge(world, server, cfg, lockstep=bool(args.lockstep))
-    holder["b"] = bridge
-    log.info("sim bridge (%s) for %s: %s, listen %s, connect %s", engine, robot,
-             "lockstep" if args.lockstep else "realtime", listen, connect)
-    print(f"bridge sim ready robot={robot} mode={'lockstep' if args.lockstep else 'realtime'} "
-          f"engine={engine}", flush=True)
-    try:
-        bridge.run(stop)
-    finally:
-        server.close()
-        session.close()
-    return 0
+    mode = "lockstep" if args.lockstep else "realtime"
+    return serve(args, cfg, "sim", "sim",
+                 lambda server: SimBridge(world, server, cfg, lockstep=bool(args.lockstep)),
+                 ready=f"mode={mode} engine={engine}", describe=f"{engine}, {mode}",
+                 n_joints=world.robot.n_joints)
