@@ -57,6 +57,16 @@ def wait_for(cond, timeout: float = 10.0, every: float = 0.01, what: str = "cond
         time.sleep(every)
 
 
+def wait_equal(get, want, timeout: float = 10.0, every: float = 0.01, what: str = "value"):
+    """Poll get() until it equals want; on failure the message ends with the last value seen."""
+    seen: list = []
+    try:
+        return wait_for(lambda: (seen.append(get()), seen[-1] == want)[1], timeout=timeout,
+                        every=every, what=what)
+    except AssertionError as e:
+        raise AssertionError(f"{e}; last seen {seen[-1:]}") from None
+
+
 def endpoint() -> str:
     return f"tcp/127.0.0.1:{free_port()}"
 

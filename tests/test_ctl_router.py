@@ -14,7 +14,7 @@ import pytest
 
 from crawld.tools.benches.fleetnet import COMMON
 
-from .conftest import ctl_fleet, endpoint, fleet_modes, run_cli, wait_for
+from .conftest import ctl_fleet, endpoint, fleet_modes, run_cli, wait_equal, wait_for
 
 ROBOTS = ("nao1", "nao2")
 
@@ -90,12 +90,8 @@ def test_ctl_through_the_router_starts_lists_commands_and_loses_each_robot_alone
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["mode"] in ("posture", "crawling"), r.stdout  # posture first
     crawling = {robot: ("crawling", "") for robot in ROBOTS}
-    seen = []
-    try:
-        wait_for(lambda: (seen.append(modes(lab)), seen[-1] == crawling)[1], timeout=30,
-                 every=0.3, what="both crawling in ctl fleet")
-    except AssertionError as e:
-        raise AssertionError(f"{e}; last seen {seen[-1:]}") from None
+    wait_equal(lambda: modes(lab), crawling, timeout=30, every=0.3,
+               what="both crawling in ctl fleet")
 
     assert ctl(lab, "--robot", "nao1", "speed", "1.5").returncode == 0
     rows = fleet(lab)

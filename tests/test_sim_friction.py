@@ -13,20 +13,23 @@ from bridges.sim.bridge import make_world
 from crawld import config
 
 
-def _bullet_frictions(w) -> tuple[dict[str, float], float]:
-    """Lateral friction of every robot link by name and of the plane, from Bullet."""
-    c = w.client
-    links = [-1, *range(p.getNumJoints(w.body, physicsClientId=c))]
-    return ({w.link_names[j + 1]: p.getDynamicsInfo(w.body, j, physicsClientId=c)[1]
-             for j in links}, p.getDynamicsInfo(w.plane, -1, physicsClientId=c)[1])
+def _bullet_frictions(cfg) -> tuple[dict[str, float], float, str]:
+    """Lateral friction of every robot link by name and of the plane, from a Bullet world of
+    cfg (built and closed here), and the base link's name."""
+    w = make_world("pybullet", cfg, 1)
+    try:
+        c = w.client
+        links = [-1, *range(p.getNumJoints(w.body, physicsClientId=c))]
+        return ({w.link_names[j + 1]: p.getDynamicsInfo(w.body, j, physicsClientId=c)[1]
+                 for j in links}, p.getDynamicsInfo(w.plane, -1, physicsClientId=c)[1],
+                w.link_names[0])
+    finally:
+        w.close()
 
 
 def test_bullet_friction_sets_every_pybullet_link_and_the_plane():
-    w = make_world("pybullet", config.load(None, ["sim.friction=0.9", "sim.bullet_friction=0.3"]), 1)
-    try:
-        links, plane = _bullet_frictions(w)
-    finally:
-        w.close()
+    links, plane, _ = _bullet_frictions(config.load(None, ["sim.friction=0.9",
+                                                           "sim.bullet_friction=0.3"]))
     np.testing.assert_allclose(list(links.values()), 0.3)
     assert plane == pytest.approx(0.3)
 
@@ -34,11 +37,7 @@ def test_bullet_friction_sets_every_pybullet_link_and_the_plane():
 def test_unset_bullet_friction_leaves_pybullet_on_sim_friction():
     cfg = config.load(None, ["sim.friction=0.7"])
     assert cfg.sim.bullet_friction is None  # the NAO's default: its PyBullet runs unchanged
-    w = make_world("pybullet", cfg, 1)
-    try:
-        links, plane = _bullet_frictions(w)
-    finally:
-        w.close()
+    links, plane, _ = _bullet_frictions(cfg)
     np.testing.assert_allclose(list(links.values()), 0.7)
     assert plane == pytest.approx(0.7)
 
@@ -48,13 +47,9 @@ def test_unset_bullet_friction_leaves_pybullet_on_sim_friction():
 def test_bullet_hand_friction_sets_the_hand_links_and_leaves_the_rest(model, hands):
     cfg = config.load(None, [f"robot.model={model}", "sim.bullet_friction=0.8",
                              "sim.bullet_hand_friction=0.2"])
-    w = make_world("pybullet", cfg, 1)
-    try:
-        links, plane = _bullet_frictions(w)
-    finally:
-        w.close()
+    links, plane, base = _bullet_frictions(cfg)
     assert hands <= {n for n, mu in links.items() if mu == pytest.approx(0.2)}
-    assert links[w.link_names[0]] == pytest.approx(0.8) and plane == pytest.approx(0.8)
+    assert links[base] == pytest.approx(0.8) and plane == pytest.approx(0.8)
     assert all(mu == pytest.approx(0.8) for n, mu in links.items()
                if "hand" not in n.lower() and "arm" not in n.lower() and "wrist" not in n
                and "elbow" not in n.lower())

@@ -9,7 +9,7 @@ import os
 
 import pytest
 
-from ..conftest import ROOT, ctl_fleet, fleet_modes, run_cli, wait_for
+from ..conftest import ROOT, ctl_fleet, fleet_modes, run_cli, wait_equal, wait_for
 
 ROBOTS = ("nao1", "nao2", "nao3", "nao4")
 TOML = os.path.join(ROOT, "deploy", "crawld.toml")  # as the units run: clients of the router
@@ -47,12 +47,7 @@ def test_four_robots_through_one_router_commanded_one_at_a_time_and_one_lost_alo
         r = run_cli("ctl", "--robot", robot, "--wait", "90", *lab["bob"], "start")
         assert r.returncode == 0, (robot, r.stderr)
     crawling = {r: ("crawling", "") for r in ROBOTS}
-    seen = []
-    try:
-        wait_for(lambda: (seen.append(modes(lab)), seen[-1] == crawling)[1], timeout=60,
-                 every=0.5, what="all four crawling")
-    except AssertionError as e:
-        raise AssertionError(f"{e}; last seen {seen[-1:]}") from None
+    wait_equal(lambda: modes(lab), crawling, timeout=60, every=0.5, what="all four crawling")
 
     assert run_cli("ctl", "--robot", "nao1", *lab["bob"], "speed", "1.5").returncode == 0
     assert run_cli("ctl", "--robot", "nao3", *lab["bob"], "turn", "0.5").returncode == 0
