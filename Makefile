@@ -23,11 +23,18 @@ $(STAMP): pyproject.toml constraints.txt
 run: $(STAMP)
 	$(BIN)/crawld sim --seconds 30 --rerun save=crawl.rrd
 
-# The physics and the rest two at a time (a test file stays on one worker: its module fixtures
-# run once), then the tests that bound real time on their own (tests/conftest.py: REALTIME).
+# Two passes side by side. The tests that bound real time (tests/conftest.py: REALTIME) run one
+# at a time at normal priority; everything else runs two at a time (pytest-xdist; a file stays on
+# one worker: its module fixtures run once) under `nice`, so a neighbour's physics takes only
+# the CPU the real-time tests leave (CFS: weight 1024 against 36). The real-time pass prints
+# when both are done; the exit status fails if either failed.
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not realtime" --durations=15
-	$(BIN)/python -m pytest -q -m realtime --durations=10
+	@rt=$$(mktemp -d); \
+	( $(BIN)/python -m pytest -q -m realtime --durations=10 -p no:cacheprovider \
+	    --basetemp $$rt/tmp > $$rt/log 2>&1; echo $$? > $$rt/rc ) & \
+	nice -n 15 $(BIN)/python -m pytest -q -n 3 --dist loadfile -m "not realtime" --durations=15; \
+	rc=$$?; wait; echo "--- the real-time pass (-m realtime), run beside it:"; cat $$rt/log; \
+	rrc=$$(cat $$rt/rc); rm -rf $$rt; test $$rc -eq 0 && test $$rrc -eq 0
 
 bench: $(STAMP)
 	$(BIN)/crawld bench cpg

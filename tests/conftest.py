@@ -23,9 +23,9 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 # Modules whose assertions bound real time (hold and fault latencies, stream rates, frames
-# answered within 12 ms, ticker overruns, systemd watchdog pings): `make test` runs them on
-# their own after the rest, which it runs two at a time (pytest-xdist), so that a neighbour's
-# physics never eats the margin they measure.
+# answered within 12 ms, ticker overruns, systemd watchdog pings): `make test` runs them one at
+# a time at normal priority beside the rest, which runs under `nice` (Makefile), so that a
+# neighbour's physics takes only the CPU they leave and never eats the margin they measure.
 REALTIME = {"test_daemon_e2e", "test_daemon_notify", "test_latency_bench", "test_lola_bridge",
             "test_lola_fuzz", "test_loop_bench", "test_loop_rt", "test_loop_ticker",
             "test_naoqi_bridge", "test_naoqi_e2e", "test_naoqi_virtual", "test_notify_sdnotify",
