@@ -33,7 +33,7 @@ REALTIME = {"test_daemon_e2e", "test_daemon_notify", "test_latency_bench", "test
 
 
 # In tests/reliability/ but bounding no time (every wait is a functional deadline of seconds):
-# it runs beside the physics, not in the serial pass.
+# it runs with the physics, not in the real-time pass.
 NOT_REALTIME = {"test_command_fuzz"}
 
 
