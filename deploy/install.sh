@@ -3,7 +3,13 @@
 #
 #   deploy/install.sh [--prefix P] [--destdir D] [--no-venv] [--no-user] [--python PY]
 #                     [--pip-args "ARGS"] [--robots R,R,... [--robot R]
-#                     [--operators "NAME=R,R NAME=*"] [--viewers "NAME ..."]] [--ros2] [--uninstall]
+#                     [--operators "NAME=R,R NAME=*"] [--viewers "NAME ..."]] [--ros2]
+#                     [--bridge naoqi|lola|sim|mujoco] [--uninstall]
+#
+# --bridge: the robot's bridge (default naoqi; lola on a NAO V6 driven through LoLA, sim or
+# mujoco for a robot-less rehearsal): crawld.service pulls in crawld-bridge@KIND.service and is
+# ordered after it, so a stop lays the robot down before that bridge ramps its stiffness off.
+# Only one bridge may drive a robot: the NAOqi bridge must not run beside the LoLA one.
 #
 # --ros2: also the ROS 2 gateway, crawld-ros2.service (`crawld ros2`, docs/ros2.md), with its
 # own zenoh user "ros2" (P/etc/crawld/zenoh/ros2.json5, password in ros2-secrets.env).
@@ -42,8 +48,9 @@ ROBOT=""
 OPERATORS="operator=*"
 VIEWERS=""
 WITH_ROS2=0
+BRIDGE=naoqi
 
-usage() { sed -n '2,5p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,7p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "install.sh: $*" >&2; exit 1; }
 say() { echo "install.sh: $*"; }
 
@@ -62,6 +69,8 @@ while [[ $# -gt 0 ]]; do
         --operators) OPERATORS=${2?--operators needs "NAME=R,R ..."}; shift 2 ;;
         --viewers) VIEWERS=${2?--viewers needs "NAME ..."}; shift 2 ;;
         --ros2) WITH_ROS2=1; shift ;;
+        --bridge) BRIDGE=${2:?--bridge needs naoqi, lola, sim or mujoco}; shift 2 ;;
+        --bridge=*) BRIDGE=${1#*=}; shift ;;
         --uninstall) UNINSTALL=1; shift ;;
         -h|--help) usage; exit 0 ;;
         *) usage >&2; die "unknown option $1" ;;
@@ -71,6 +80,8 @@ PREFIX=${PREFIX%/}
 DESTDIR=${DESTDIR%/}
 [[ -z $PREFIX || $PREFIX == /* ]] || die "--prefix $PREFIX: must be an absolute path"
 [[ -z $DESTDIR || $DESTDIR == /* ]] || die "DESTDIR $DESTDIR: must be an absolute path"
+[[ $BRIDGE =~ ^(naoqi|lola|sim|mujoco)$ ]] \
+    || die "--bridge $BRIDGE: allowed: naoqi, lola, sim, mujoco"
 [[ -n $ROBOTS || -z $ROBOT ]] || ROBOTS=$ROBOT  # --robot alone: a lab of that one robot
 if [[ -n $ROBOTS ]]; then
     if [[ -z $ROBOT ]]; then
@@ -228,6 +239,15 @@ printf 'operator:%s\ndaemon:%s\nbridge:%s\n' \
 relocate "$SRC/deploy/crawld.toml" > "$STAGE/crawld.toml"
 sed -e "1s#.*#\#!$OPT/venv/bin/python#" "$SRC/deploy/crawld-router" > "$STAGE/crawld-router"
 for u in "${UNITS[@]}"; do relocate "$SRC/deploy/systemd/$u" > "$STAGE/$u"; done
+# the daemon's bridge: the unit it pulls in and is ordered after (the daemon's --bridge names
+# the kind of robot: mujoco's is a simulated one, as sim's)
+if [[ $BRIDGE != naoqi ]]; then
+    sed -i -e "s#crawld-bridge@naoqi\.service#crawld-bridge@$BRIDGE.service#g" \
+        -e "s#^\(ExecStart=.* run --bridge \)naoqi #\1${BRIDGE/mujoco/sim} #" "$STAGE/crawld.service"
+    grep -q "run --bridge ${BRIDGE/mujoco/sim} " "$STAGE/crawld.service" \
+        && ! grep -q "crawld-bridge@naoqi" "$STAGE/crawld.service" \
+        || die "the shipped crawld.service is not what --bridge rewrites"
+fi
 # A lab: the router's ACL and users per robot (crawld acl, with the crawld just installed, or
 # this Python with --no-venv) replace the one-robot router.json5 and users.txt.
 LAB_FILES=()
@@ -253,7 +273,7 @@ if [[ -n $ROBOTS ]]; then
     # this host's robot: its daemon and bridge run with its own credentials, as generated
     daemon_id="--robot $ROBOT --set zenoh.config_file=$ETC/zenoh/daemon-$ROBOT.json5"
     bridge_id="--robot $ROBOT --set zenoh.config_file=$ETC/zenoh/bridge-$ROBOT.json5"
-    sed -i -e "s#^\(ExecStart=.* run --bridge naoqi --config $ETC/crawld.toml\)\$#\1 $daemon_id#" \
+    sed -i -e "s#^\(ExecStart=.* run --bridge [a-z]* --config $ETC/crawld.toml\)\$#\1 $daemon_id#" \
         "$STAGE/crawld.service"
     sed -i -e "s#--set zenoh.config_file=$ETC/zenoh/bridge.json5\$#$bridge_id#" \
         -e "s#(user \"bridge\")#(user \"bridge-$ROBOT\")#" "$STAGE/crawld-bridge@.service"
@@ -343,6 +363,6 @@ fi
 printf 'install.sh: changed %s\n' "${CHANGED[@]}"
 if [[ $SYSTEMD == 1 ]]; then
     systemctl daemon-reload
-    say "enable with: systemctl enable --now crawld-router.service crawld.service crawld-bridge@naoqi.service"
+    say "enable with: systemctl enable --now crawld-router.service crawld.service crawld-bridge@$BRIDGE.service"
     [[ $WITH_ROS2 == 1 ]] && say "and the ROS 2 gateway: systemctl enable --now crawld-ros2.service"
 fi

@@ -200,6 +200,10 @@ def test_bad_options_are_refused_with_a_reason(tmp_path):
     assert r.returncode != 0 and "--prefix relative/dir: must be an absolute path" in r.stderr
     r = subprocess.run(["bash", INSTALL, "--frobnicate"], capture_output=True, text=True)
     assert r.returncode != 0 and "unknown option --frobnicate" in r.stderr
+    r = subprocess.run(["bash", INSTALL, "--prefix", str(tmp_path), "--bridge", "ros"],
+                       capture_output=True, text=True)
+    assert r.returncode != 0 and "--bridge ros: allowed: naoqi, lola, sim, mujoco" in r.stderr
+    assert not (tmp_path / "etc").exists()  # refused before anything is written
 
 
 @pytest.mark.slow

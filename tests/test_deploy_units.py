@@ -51,7 +51,7 @@ def _install(prefix: Path, *args: str) -> Path:
     (venv_bin / "crawld").symlink_to(crawld)
     (venv_bin / "python").symlink_to(sys.executable)
     units = prefix / "etc/systemd/system"
-    for inst in ("sim", "naoqi"):
+    for inst in ("sim", "naoqi", "lola"):
         shutil.copy(units / "crawld-bridge@.service", units / f"crawld-bridge@{inst}.service")
     return prefix
 
@@ -86,6 +86,30 @@ def test_systemd_analyze_verify_accepts_the_unit_without_a_warning(installed, un
 def test_a_lab_robot_hosts_units_verify_without_a_warning(robot_host, unit):
     r = _verify(robot_host / "etc/systemd/system" / unit)
     assert r.returncode == 0 and r.stdout + r.stderr == "", r.stdout + r.stderr
+
+
+@pytest.fixture(scope="module")
+def lola_host(tmp_path_factory) -> Path:
+    """A NAO V6 driven through LoLA, in a lab of one robot: `install.sh --bridge lola`."""
+    return _install(tmp_path_factory.mktemp("lola-units"), "--bridge", "lola", "--robot", "v6",
+                    "--python", sys.executable)
+
+
+def test_a_lola_hosts_daemon_pulls_in_and_follows_the_lola_bridge_never_the_naoqi_one(lola_host):
+    # the NAOqi bridge must not run beside the LoLA one (docs/naoqi.md): a daemon unit that
+    # pulled in crawld-bridge@naoqi would start it on a V6; one ordered after naoqi's alone would
+    # let the LoLA bridge ramp the stiffness off before the daemon's rest on a stop of both
+    units = lola_host / "etc/systemd/system"
+    for unit in ("crawld.service", "crawld-bridge@lola.service"):
+        r = _verify(units / unit)
+        assert r.returncode == 0 and r.stdout + r.stderr == "", r.stdout + r.stderr
+    unit = _installed_unit(units / "crawld.service")
+    assert "crawld-bridge@lola.service" in unit["Unit"]["Wants"].split()
+    assert "crawld-bridge@lola.service" in unit["Unit"]["After"].split()
+    start = unit["Service"]["ExecStart"].split()
+    assert start[1:4] == ["run", "--bridge", "lola"], start
+    assert start[start.index("--robot") + 1] == "v6", start  # the lab's rewrite still applies
+    assert "naoqi" not in (units / "crawld.service").read_text()
 
 
 def _user(json5: Path) -> str:
