@@ -24,7 +24,7 @@ run: $(STAMP)
 	$(BIN)/crawld sim --seconds 30 --rerun save=crawl.rrd
 
 # Two passes side by side. The tests that bound real time (tests/conftest.py: REALTIME) run one
-# at a time at normal priority; everything else runs two at a time (pytest-xdist; a file stays on
+# at a time at normal priority; everything else runs three at a time (pytest-xdist; a file stays on
 # one worker: its module fixtures run once) under `nice`, so a neighbour's physics takes only
 # the CPU the real-time tests leave (CFS: weight 1024 against 36). The real-time pass prints
 # when both are done; the exit status fails if either failed.
