@@ -50,6 +50,15 @@ def test_trial_0_starts_an_unset_optional_key_from_the_key_it_stands_for():
                                           "sim.bullet_hand_friction": 0.6}
 
 
+def test_a_config_value_outside_its_searched_range_is_named_for_the_baseline_trial():
+    from crawld.config import Config
+    params = [space.parse_param("cpg.omega_stance=2:5"), space.parse_param("cpg.omega_swing=10:16")]
+    cfg = Config.model_validate({"cpg": {"omega_stance": 5.372, "omega_swing": 12.0}})
+    assert space.outside(params, space.current(cfg, params)) == [
+        "cpg.omega_stance = 5.372 is outside --param cpg.omega_stance=2:5"]
+    assert space.outside(params, {"cpg.omega_stance": 5.0, "cpg.omega_swing": 10.0}) == []
+
+
 def test_tune_refuses_bad_options_before_making_anything(tmp_path):
     out = tmp_path / "t"
     for args, says in (

@@ -104,6 +104,9 @@ def main(args, cfg: Config) -> int:
         print(f"crawld tune: {e}", file=sys.stderr)
         return 1
     default = space.current(cfg, spec.params)
+    for why in space.outside(spec.params, default):
+        print(f"note: {why}; trial 0 runs the config in effect as the baseline all the same",
+              file=sys.stderr)
     failed = st.fail_left_running(study, spec.tuner)
     if failed:
         print(f"failed {failed} trial(s) a killed run left running; they do not count",

@@ -173,6 +173,13 @@ def current(cfg: Config, params: list[Param]) -> dict[str, float]:
     return {p.key: _value(cfg, p.key) for p in params}
 
 
+def outside(params: list[Param], values: dict[str, float]) -> list[str]:
+    """Each searched key whose value in effect (trial 0's) lies outside its --param range, said
+    for people: the baseline runs it anyway, and may then be the best of the study."""
+    return [f"{p.key} = {values[p.key]:g} is outside --param {p.key}={p.lo:g}:{p.hi:g}"
+            for p in params if not p.lo <= values[p.key] <= p.hi]
+
+
 def _value(cfg: Config, key: str):
     """A key's value in effect; an unset optional one is the value of the key it stands for."""
     node = cfg
