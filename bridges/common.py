@@ -16,6 +16,7 @@ import time
 import zenoh
 
 from crawld.link import protocol
+from crawld import robots
 from crawld.robots import NAO
 from crawld.link.zsession import control_publisher, open_session, reply_json
 
@@ -248,12 +249,8 @@ class Reconnect:
 
 def refuse_other_models(cfg, bridge: str) -> str:
     """'' when robot.model is the NAO, else why `bridge` (a NAO-only bridge) cannot drive it."""
-    if cfg.robot.model == "nao":
-        return ""
-    return (f"bridge {bridge}: robot.model = {cfg.robot.model!r}: this bridge drives the NAO "
-            f"only (its joints, its {'NAOqi' if bridge == 'naoqi' else 'LoLA'} API); "
-            "use robot.model = nao, or bridge sim|mujoco for a simulated "
-            f"{cfg.robot.model} (docs/icub.md says what a real iCub's bridge needs)")
+    why = robots.refuse_bridge(cfg.robot.model, bridge)
+    return f"bridge {bridge}: {why}" if why else ""
 
 
 def stop_on_signals() -> threading.Event:

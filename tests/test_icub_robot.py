@@ -128,3 +128,13 @@ def test_the_nao_only_bridges_refuse_the_icub(bridge):
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
     assert f"bridge {bridge}: robot.model = 'icub'" in r.stderr and "NAO only" in r.stderr
+
+
+@pytest.mark.parametrize("bridge", ["naoqi", "lola"])
+def test_the_daemon_refuses_a_nao_only_bridge_for_the_icub_instead_of_waiting_for_it(bridge):
+    # that bridge refuses the iCub itself: a daemon started for it would wait for ever
+    r = subprocess.run([sys.executable, "-m", "crawld", "run", "--bridge", bridge, "--model",
+                        "icub"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert f"run --bridge {bridge}: robot.model = 'icub'" in r.stderr and "NAO only" in r.stderr
+    assert "crawld daemon ready" not in r.stdout

@@ -6,6 +6,7 @@ from __future__ import annotations
 import logging
 import os
 import signal
+import sys
 import threading
 import time
 
@@ -20,6 +21,10 @@ def main(args, cfg: Config) -> int:
     from crawld.rt import gc_guard, realtime_setup
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    why = robots.refuse_bridge(cfg.robot.model, args.bridge)
+    if why:  # that bridge refuses the model too: the daemon would wait for it for ever
+        print(f"config error: run --bridge {args.bridge}: {why}", file=sys.stderr)
+        return 2
     # the signals first: a SIGTERM during start-up (its liveliness token is out before the loop
     # runs) ends the start-up with exit 0, it does not kill the process (-15)
     early = threading.Event()

@@ -150,6 +150,18 @@ def map_index(names: tuple[str, ...]) -> np.ndarray:
 HERE = Path(__file__).parent
 
 
+NAO_ONLY_BRIDGES = {"naoqi": "NAOqi", "lola": "LoLA"}  # bridge kind → the robot API it speaks
+
+
+def refuse_bridge(model: str, bridge: str) -> str:
+    """'' when `bridge` can drive robot.model `model`, else why not (for a config error)."""
+    if model == "nao" or bridge not in NAO_ONLY_BRIDGES:
+        return ""
+    return (f"robot.model = {model!r}: the {bridge} bridge drives the NAO only (its joints, its "
+            f"{NAO_ONLY_BRIDGES[bridge]} API); use robot.model = nao, or bridge sim|mujoco for a "
+            f"simulated {model} (docs/icub.md says what a real iCub's bridge needs)")
+
+
 def available() -> list[str]:
     """The robot folders shipped with crawld."""
     return sorted(p.name for p in HERE.iterdir() if (p / "__init__.py").is_file())
