@@ -64,6 +64,15 @@ def test_stop_measure_is_zero_for_a_limb_held_while_its_counterpart_swings():
 
 
 # --- bad input ------------------------------------------------------------------------------------
+def test_compare_has_no_model_shorthand_its_robots_are_named_in_models(tmp_path):
+    # `--model icub` was taken (the other commands' shorthand) and ignored, or abbreviated
+    # --models: the run was not the one asked for
+    out = tmp_path / "cmp"
+    r = run_cli("compare", "--model", "icub", "--models", "nao", "--out", str(out))
+    assert r.returncode == 2 and "unrecognized arguments: --model icub" in r.stderr, r.stderr
+    assert not out.exists()
+
+
 @pytest.mark.parametrize("args, message", [
     (["--models", "nao,foo"], r"unknown model 'foo': allowed: .*nao"),
     (["--models", "nao,nao"], r"each model once"),

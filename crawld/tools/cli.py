@@ -45,12 +45,13 @@ TRANSPORTS = ("tcp", "unixsock")  # crawld.link.zsession's, not imported here: z
 LINKS = ("zenoh", "inproc")  # crawld.tools.simrun's
 
 
-def _common(p: argparse.ArgumentParser) -> None:
+def _common(p: argparse.ArgumentParser, model: bool = True) -> None:
     p.add_argument("--config", metavar="F", help="TOML config file")
     p.add_argument("--set", metavar="K=V", action="append", default=[],
                    help="override section.key=value (repeatable)")
-    p.add_argument("--model", metavar="NAME",
-                   help="robot model (nao, icub): shorthand for --set robot.model=NAME")
+    if model:  # compare names its robots in --models: a --model there was silently ignored
+        p.add_argument("--model", metavar="NAME",
+                       help="robot model (nao, icub): shorthand for --set robot.model=NAME")
 
 
 def _sets(args) -> list[str]:
@@ -247,8 +248,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--engine", choices=ENGINES, default="pybullet", help="physics engine")
     p.add_argument("--json", action="store_true", help="last stdout line is the JSON result")
-    p = sub.add_parser("compare", help="the paper's robots side by side, from real runs")
-    _common(p)
+    p = sub.add_parser("compare", help="the paper's robots side by side, from real runs",
+                       allow_abbrev=False)  # --model would abbreviate --models
+    _common(p, model=False)
     p.add_argument("--models", required=True, metavar="M,M", help="robot models, e.g. nao,icub")
     p.add_argument("--engine", choices=ENGINES, default="pybullet", help="physics engine")
     p.add_argument("--seconds", type=float, default=40.0, help="main run per robot, s")
