@@ -108,12 +108,16 @@ class Proc:
                                   env={**os.environ, "PYTHONFAULTHANDLER": "1", **(env or {})},
                                   start_new_session=True)  # a crash prints its Python stacks
 
+    def send(self, sig=signal.SIGTERM) -> None:
+        """Send sig once to a running process (a second stop() does not send it again)."""
+        if self.p.poll() is None and sig not in self._sent:
+            self.p.send_signal(sig)
+            self._sent.add(sig)
+
     def stop(self, sig=signal.SIGTERM, timeout: float = 10.0) -> int:
         """Signal (unless already signalled with it), wait up to timeout, then SIGKILL."""
         if self.p.poll() is None:
-            if sig not in self._sent:
-                self.p.send_signal(sig)
-                self._sent.add(sig)
+            self.send(sig)
             try:
                 self.p.wait(timeout)
             except subprocess.TimeoutExpired:
@@ -150,9 +154,7 @@ def procs():
     # all at once, as `systemctl stop` of a robot's units: a daemon whose bridge goes rests no
     # longer (crawld.daemon.service.Daemon.shutdown), one by one it rested for 5 s each test
     for p in started:
-        if p.p.poll() is None:
-            p.p.send_signal(signal.SIGTERM)
-            p._sent.add(signal.SIGTERM)
+        p.send(signal.SIGTERM)
     deadline = time.monotonic() + 5.0
     for p in started:
         code = p.stop(timeout=max(0.1, deadline - time.monotonic()))

@@ -7,6 +7,7 @@ import signal
 import time
 
 import pytest
+import zenoh
 
 from crawld.link.zsession import open_session
 
@@ -208,9 +209,13 @@ def test_sigterm_the_moment_the_daemon_is_seen_ends_its_start_up_with_exit_zero(
         try:
             daemon = procs("run", "--bridge", "sim", "--robot", f"{ROBOT}{i}", "--listen", d_ep,
                            "--connect", ours)
+            # once, on the token's arrival: its deletion (the daemon closing its session) is a
+            # sample too, and a second SIGTERM during the interpreter's exit, after Python has
+            # restored the default handlers, kills it (-15) as it would any process
             sub = s.liveliness().declare_subscriber(
                 daemon_keys(f"{ROBOT}{i}")["alive"],
-                lambda smp: seen.append(daemon.p.send_signal(signal.SIGTERM)))
+                lambda smp: smp.kind == zenoh.SampleKind.PUT and not seen
+                and seen.append(daemon.p.send_signal(signal.SIGTERM)))
             rc = daemon.p.wait(60)
             sub.undeclare()
         finally:

@@ -222,7 +222,6 @@ class LolaBridge:
 
 
 def main(args, cfg: Config) -> int:
-    
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     why = refuse_other_models(cfg, "lola")
     if why:
