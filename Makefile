@@ -27,13 +27,12 @@ run: $(STAMP)
 # at a time at normal priority; everything else runs three at a time (pytest-xdist; a file stays on
 # one worker: its module fixtures run once) under `nice`, so a neighbour's physics takes only
 # the CPU the real-time tests leave (CFS: weight 1024 against 36). The real-time pass prints
-# when both are done; the exit status fails if either failed. --no-loadscope-reorder: files
-# start in collection order, the longest first (tests/conftest.py: FIRST).
+# when both are done; the exit status fails if either failed.
 test: $(STAMP)
 	@rt=$$(mktemp -d); \
 	( $(BIN)/python -m pytest -q -m realtime --durations=10 -p no:cacheprovider \
 	    --basetemp $$rt/tmp > $$rt/log 2>&1; echo $$? > $$rt/rc ) & \
-	nice -n 15 $(BIN)/python -m pytest -q -n 3 --dist loadfile --no-loadscope-reorder -m "not realtime" --durations=15; \
+	nice -n 15 $(BIN)/python -m pytest -q -n 3 --dist loadfile -m "not realtime" --durations=15; \
 	rc=$$?; wait; echo "--- the real-time pass (-m realtime), run beside it:"; cat $$rt/log; \
 	rrc=$$(cat $$rt/rc); rm -rf $$rt; test $$rc -eq 0 && test $$rrc -eq 0
 

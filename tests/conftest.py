@@ -37,25 +37,12 @@ REALTIME = {"test_daemon_e2e", "test_daemon_notify", "test_latency_bench", "test
 NOT_REALTIME = {"test_command_fuzz"}
 
 
-# The longest files of the physics pass, longest first (`--durations`, docs/benchmarks.md):
-# with --no-loadscope-reorder (Makefile) pytest-xdist's loadfile hands files out in collection
-# order, so these start at once and the short ones fill in around them. Without, xdist orders
-# files by their number of tests: the 35 s test_naoqi_protect (one test, waiting on real time)
-# came last and ran alone while the other workers idled (the pass 6:28, 5:46 with this order).
-FIRST = ("test_gait_crawl", "test_gait_speed_turn", "test_gait_steering", "test_compare",
-         "test_command_fuzz", "test_naoqi_protect", "test_tune_study", "test_protect_sim",
-         "test_fleet_bench", "test_deploy_install", "test_gait_grip", "test_lola_protect",
-         "test_icub_realtime", "test_ctl_router", "test_tune_postgres", "test_bridge_sim")
-
-
 def pytest_collection_modifyitems(config, items):
     for item in items:
         path = item.path
         if (path.parent.name == "reliability" and path.stem not in NOT_REALTIME
                 or path.stem in REALTIME):
             item.add_marker(pytest.mark.realtime)
-    rank = {stem: i for i, stem in enumerate(FIRST)}
-    items.sort(key=lambda item: rank.get(item.path.stem, len(FIRST)))  # stable: files stay whole
 
 
 def wait_for(cond, timeout: float = 10.0, every: float = 0.01, what: str = "condition"):
