@@ -134,6 +134,34 @@ def test_allocate_splits_hip_roll_about_the_straight_amplitude_then_shortens_the
     assert 0.0 <= al <= ar <= 0.25
 
 
+def test_by_stride_the_loop_shortens_the_inner_strokes_from_the_first_unit_and_keeps_hip_roll():
+    # the iCub's channel (its hip rolls turn it the wrong way, docs/icub.md)
+    ext, cfg = ExtendedConfig(), TurnConfig(method="stride", stride_gain=0.05, stride_max=0.4)
+    al, ar, stride, _ = turning.allocate(0.5, ext, cfg)  # left: the left strokes shorter
+    assert al == ar == ext.hip_roll_amp
+    assert stride == pytest.approx((1.0 - 0.025, 1.0))
+    assert turning.effort_max(cfg) == pytest.approx(8.0)  # stride_max in units of stride_gain
+    assert turning.allocate(-8.0, ext, cfg)[2] == pytest.approx((1.0, 0.6))
+    # below stride_min_speed the stride does not steer: the unit left sweeps the arms only
+    assert turning.effort_max(cfg, cfg.stride_min_speed - 0.1) == 1.0
+    assert turning.allocate(0.5, ext, cfg, cfg.stride_min_speed - 0.1)[2] == (1.0, 1.0)
+    # both: the hip rolls split and the strokes shorten together, from the first unit
+    both = TurnConfig(method="both", stride_gain=0.05)
+    al, ar, stride, _ = turning.allocate(0.5, ext, both)
+    assert al < ar and stride == pytest.approx((0.975, 1.0))
+    assert turning.effort_max(both) == pytest.approx(8.0)
+    # the NAO's hiproll keeps its order: the hip-roll unit, then the stride range beyond
+    assert turning.effort_max(TurnConfig()) == pytest.approx(2.0)
+
+
+def test_a_stride_loop_without_a_stride_to_turn_by_is_refused_naming_the_fields():
+    with pytest.raises(ValueError, match="stride_gain = 0.0.*method = stride.*allowed: > 0"):
+        TurnConfig(method="stride", stride_gain=0.0)
+    with pytest.raises(ValueError, match="stride_max = 0.0"):
+        TurnConfig(method="stride", stride_max=0.0)
+    assert TurnConfig(method="stride", stride_max=0.0, control="open").stride_max == 0.0
+
+
 def test_the_slow_crawl_sweeps_its_arms_toward_the_turn_and_the_faster_crawl_does_not():
     ext, cfg = ExtendedConfig(), TurnConfig()
     sweep = steering.Steering(cfg).sweep_max

@@ -20,12 +20,15 @@ from crawld.link import protocol
 def test_the_icub_crawls_forward_in_mujoco_in_the_crawls_phase_pattern():
     from crawld.tools import evaluate  # `crawld sim`'s loop in one process (same figures)
 
-    res = evaluate.run(config.load(None, ["robot.model=icub"]), 20.0, seed=1,
-                       engine="mujoco").summary
+    run = evaluate.run(config.load(None, ["robot.model=icub"]), 20.0, seed=1, engine="mujoco")
+    res = run.summary
     assert res["fell"] is False, res
     assert res["distance_m"] >= 1.0, res  # ~0.17 m/s once crawling (docs/icub.md)
     assert abs(res["heading_change_deg"]) <= 5.0, res
     assert phase.lag_error(res["phase_lags_deg"], expected_lags("crawl")) <= 10.0, res
+    # steered by the stride (defaults.toml turn.method): 0.058 over these 10 cycles; by the hip
+    # rolls, which turn the iCub the wrong way, the loop's effort swung and it was 0.11
+    assert run.limit_cycle()["pitch_variation"] <= 0.09
 
 
 @pytest.mark.slow
@@ -40,9 +43,9 @@ def test_the_icub_crawls_straight_in_pybullet_with_its_hands_sliding():
     assert res["distance_m"] >= 1.0, res  # ~0.21 m/s once crawling (docs/icub.md, "PyBullet")
     assert abs(res["heading_change_deg"]) <= 5.0, res  # at friction 1.0 seed 2 drifted 7 deg in 60 s
     assert phase.lag_error(res["phase_lags_deg"], expected_lags("crawl")) <= 10.0, res
-    # kd 0.5 damps the joints' ring-down after a touch-down: 0.135 over these 10 cycles (kd 0.2,
-    # before: 0.196); issue 28's bound is 0.15 over 60 s, not yet met on every seed
-    assert run.limit_cycle()["pitch_variation"] <= 0.17
+    # issue 28's bound (over 60 s there): 0.130 over these 10 cycles, steered by the stride and
+    # with kd 0.5 damping the joints' ring-down after a touch-down (kd 0.2 before: 0.196)
+    assert run.limit_cycle()["pitch_variation"] <= 0.15
 
 
 @pytest.mark.slow

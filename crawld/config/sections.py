@@ -118,10 +118,14 @@ class TurnConfig(_Section):
 
     control: Literal["closed", "open"] = Field(
         "closed", description="closed: yaw-rate loop on the gyro; open: the paper's eq 9 map")
-    # open loop: hiproll (the paper's) turns ±50° in 30 s at speed 1; stride/both spin near in place
-    method: Literal["hiproll", "stride", "both"] = "hiproll"
+    # open loop: hiproll (the paper's) turns ±50° in 30 s at speed 1; stride/both spin near in place.
+    # Closed loop: the channel the effort drives (crawld.core.turning.allocate): hiproll then stride
+    # beyond one unit (NAO), stride alone (the iCub: its hip rolls turn it the wrong way), or both
+    method: Literal["hiproll", "stride", "both"] = Field(
+        "hiproll", description="what turns: hip-roll amplitudes (eq 9), stride asymmetry, or both")
     diff_max: float = Field(0.1, ge=0.02, le=0.2, description="eq 9: |Al − Ar| at |turn| = 1")
-    stride_gain: float = Field(0.4, ge=0, le=1, description="stride shortening at |turn| = 1")
+    stride_gain: float = Field(0.4, ge=0, le=1, description="stride shortening at |turn| = 1, "
+                               "and per unit of closed-loop effort")
     # yaw-rate set-point at |turn| = 1, °/s, by speed: [[speed, °/s], ...] interpolated; a single
     # number = every speed. At most 80 % of the worst seed's measured reach (the effort pinned at
     # its bound, docs/gait.md "Reach") and of what the tracking runs verified.
@@ -144,7 +148,7 @@ class TurnConfig(_Section):
     # effort |u| ≤ 1 moves Al/Ar (eq 9, up to diff_max); beyond, up to 1 + stride_max/stride_gain,
     # the inner strokes shorten too (where hip roll alone cannot reach the rate)
     stride_max: float = Field(0.4, ge=0, le=1, description="largest stride shortening the loop "
-                              "adds beyond hip roll, 0 = hip roll only")
+                              "uses (by hiproll beyond hip roll, 0 = hip roll only)")
     # below this speed stride asymmetry turns the crawl right whatever its side (open-loop
     # table in docs/gait.md): the loop steers by hip roll alone there
     stride_min_speed: float = Field(0.5, ge=0, le=10, description="no stride steering below")
@@ -163,6 +167,10 @@ class TurnConfig(_Section):
 
     @model_validator(mode="after")
     def _curves(self):
+        if self.method == "stride" and (self.stride_gain <= 0 or (
+                self.control == "closed" and self.stride_max <= 0)):
+            raise ValueError(f"stride_gain = {self.stride_gain}, stride_max = {self.stride_max} "
+                             "with method = stride: allowed: > 0 (the stride is what turns)")
         for name, unit, top in (("max_rate_dps", "°/s", 90.0), ("gain_by_speed", "factor", 10.0),
                                 ("sweep_max", "rad", 0.2)):
             pts = getattr(self, name)

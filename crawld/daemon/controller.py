@@ -384,8 +384,7 @@ class Controller:
         crawling = self.mode == "crawling" and self.speed > 0
         rate = self.turn * st.max_rate(self.speed) if crawling else 0.0
         if crawling and steady:
-            st.u_max = (turning.effort_max(cfg.turn) if self.speed >= cfg.turn.stride_min_speed
-                        else 1.0)  # what the allocation can use at this speed
+            st.u_max = turning.effort_max(cfg.turn, self.speed)  # what it can use at this speed
             est, st.speed = self.estimator, self.speed
             st.update(rate, math.degrees(est.heading_mean), est.window_s, dt)
             self.reach.update(dt, True, rate, math.degrees(est.heading_mean), st.saturated)
