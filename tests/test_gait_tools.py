@@ -22,9 +22,13 @@ def test_evaluate_gives_the_same_summary_as_crawld_sim_for_the_same_seed():
     sim = json.loads(r.stdout.strip().splitlines()[-1])
     run = evaluate.run(config.load(), 6.0, seed=4, turn=0.5)
     keys = ("distance_m", "lateral_m", "heading_change_deg", "steady_speed_mps", "max_roll_deg",
-            "phase_lags_deg", "fell", "sim_seconds")
+            "phase_lags_deg", "fell", "sim_seconds", "pitch_variation", "roll_variation")
     for key in keys:
         assert run.summary[key] == sim[key], key
+    # Fig 9's variation, cut at LArm's swing onsets after a third of the run (at most 10 s)
+    lc = run.limit_cycle(skip_s=2.0)
+    assert sim["pitch_variation"] == round(lc["pitch_variation"], 4) > 0
+    assert sim["roll_variation"] == round(lc["roll_variation"], 4) > 0
     assert run.t.shape == (600,) and run.q.shape == (600, 26)
     # a checkpoint says what a run cut there would say (the gait tests read 60 s off 120 s)
     (first,) = sim["checkpoints"]

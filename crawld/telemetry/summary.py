@@ -1,6 +1,6 @@
 """Run summary from recorded arrays (pure): distance along the initial heading, lateral offset,
 heading change and yaw rate (counter-clockwise positive, over whole gait cycles), speeds, roll,
-phase lags."""
+phase lags, the torso's limit-cycle variation (Fig 9)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from crawld.core import phase
+from crawld.core import phase, stability
 
 
 def heading(quat_xyzw: np.ndarray) -> np.ndarray:
@@ -75,6 +75,18 @@ def summarize(t: np.ndarray, pose: np.ndarray, roll: np.ndarray, y: np.ndarray) 
         "max_roll_deg": round(math.degrees(float(np.max(np.abs(roll)))), 3),
         "phase_lags_deg": {k: phase.round_lag(float(v), 2) for k, v in lags.items()},
     }
+
+
+def limit_cycle_variation(t: np.ndarray, pitch: np.ndarray, roll: np.ndarray,
+                          y0: np.ndarray) -> dict:
+    """Pitch and roll limit-cycle variation (crawld.core.stability) cut at LArm's swing onsets
+    after min(10 s, a third of the run); None each under two whole cycles (stalled, fallen)."""
+    try:
+        lc = stability.limit_cycle(t, pitch, roll, onsets=phase.swing_onsets(t, y0),
+                                   skip_s=min(10.0, float(t[-1] - t[0]) / 3))
+    except ValueError:
+        return {"pitch_variation": None, "roll_variation": None}
+    return {"pitch_variation": lc["pitch_variation"], "roll_variation": lc["roll_variation"]}
 
 
 def odometry(pose: np.ndarray, odom_xy: np.ndarray) -> dict:

@@ -94,11 +94,8 @@ def gait_figures(run: Run, model: str, gait: str) -> dict:
         "stop_commanded_ratio": stopping.held_motion(t, run.q_cmd[:, main_joints(model)], y,
                                                      half)["ratio"],
     }
-    try:
-        lc = run.limit_cycle(skip_s=min(10.0, float(t[-1] - t[0]) / 3))
-        out["pitch_variation"], out["roll_variation"] = lc["pitch_variation"], lc["roll_variation"]
-    except ValueError:  # fewer than 2 whole cycles
-        out["pitch_variation"] = out["roll_variation"] = math.nan
+    for k in ("pitch_variation", "roll_variation"):  # None under 2 whole cycles
+        out[k] = math.nan if run.summary[k] is None else run.summary[k]
     return out
 
 

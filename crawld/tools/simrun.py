@@ -37,14 +37,15 @@ class Recorder:
         self.n, self.i = n, 0
         self.t = np.zeros(n)
         self.pose = np.zeros((n, 7))
-        self.roll = np.zeros(n)
+        self.roll, self.pitch = np.zeros(n), np.zeros(n)
         self.y = np.zeros((n, 4))
         self.odom = np.full((n, 2), np.nan)  # the daemon's odometry x, y (NaN: the robot has none)
         self.fell_at: int | None = None  # the tick the fall fault was first seen on
 
     def __call__(self, d: Daemon, s, q, stiffness) -> None:
         if self.i < self.n:
-            self.t[self.i], self.pose[self.i], self.roll[self.i] = s.sim_time, s.pose, s.imu_angle[0]
+            self.t[self.i], self.pose[self.i] = s.sim_time, s.pose
+            self.roll[self.i], self.pitch[self.i] = s.imu_angle[0], s.imu_angle[1]
             self.y[self.i] = d.ctl.cpg.y
             if d.ctl.odom is not None:
                 self.odom[self.i] = d.ctl.odom.odom.x, d.ctl.odom.odom.y
@@ -57,6 +58,8 @@ class Recorder:
         out = {"sim_seconds": round(float(self.t[i - 1] - self.t[0]) + period, 4)}
         out.update(summary.summarize(self.t[:i], self.pose[:i], self.roll[:i], self.y[:i]))
         out.update(summary.odometry(self.pose[:i], self.odom[:i]))  # against ground truth
+        lc = summary.limit_cycle_variation(self.t[:i], self.pitch[:i], self.roll[:i], self.y[:i, 0])
+        out.update({k: None if v is None else round(v, 4) for k, v in lc.items()})
         out["fell"] = self.fell_at is not None and self.fell_at <= i
         return out
 
@@ -296,6 +299,9 @@ def main(args, cfg: Config) -> int:
           f"fell {res['fell']}")
     print("phase lags vs LArm: "
           + ", ".join(f"{k} {phase.round_lag(v, 1):.1f}°" for k, v in lags.items()))
+    if res["pitch_variation"] is not None:
+        print(f"limit cycle (Fig 9): pitch variation {res['pitch_variation']:.3f}, "
+              f"roll {res['roll_variation']:.3f}")
     lp = res["loop"]
     print(f"loop: {lp['ticks']} ticks at {lp['rate_hz']:g} Hz, compute p50 "
           f"{lp['compute_us']['p50']} µs p99 {lp['compute_us']['p99']} µs")

@@ -80,13 +80,9 @@ def point(cfg: Config, speed: float, turn: float, seconds: float, seed: int | No
         "lag_error_deg": phase.lag_error(lags, gaits.expected_lags(cfg.cpg.gait)) if lags else math.nan,
         "period_s": phase.period(t, y[:, 0], since=t[half]),
         "duty": phase.duty_factor(t, y[:, 0], since=t[half]),
-        "pitch_variation": math.nan, "roll_variation": math.nan,
+        # None under two whole cycles (stalled or fallen): no limit cycle
+        **{k: math.nan if s[k] is None else s[k] for k in ("pitch_variation", "roll_variation")},
     }
-    try:
-        lc = run.limit_cycle(skip_s=min(10.0, seconds / 3))
-        row["pitch_variation"], row["roll_variation"] = lc["pitch_variation"], lc["roll_variation"]
-    except ValueError:
-        pass  # fewer than two whole cycles (stalled or fallen): no limit cycle
     return row
 
 

@@ -48,17 +48,12 @@ class Spec:
                 "params": {p.key: [p.lo, p.hi] for p in self.params}, "base": self.base}
 
 
-def _limit_cycle(run, upto: int, seconds: float) -> dict:
-    """Pitch/roll variation of the first `upto` ticks (None each when under two cycles)."""
-    from crawld.core import phase, stability
+def _limit_cycle(run, upto: int) -> dict:
+    """Pitch/roll variation of the first `upto` ticks, unrounded (the sim JSON's, to 4 places)."""
+    from crawld.telemetry import summary
 
-    t, imu, y0 = run.t[:upto], run.imu[:upto], run.y[:upto, 0]
-    try:
-        lc = stability.limit_cycle(t, imu[:, 1], imu[:, 0], onsets=phase.swing_onsets(t, y0),
-                                   skip_s=min(10.0, seconds / 3))  # as crawld sweep skips
-        return {"pitch_variation": lc["pitch_variation"], "roll_variation": lc["roll_variation"]}
-    except ValueError:
-        return {"pitch_variation": None, "roll_variation": None}
+    return summary.limit_cycle_variation(run.t[:upto], run.imu[:upto, 1], run.imu[:upto, 0],
+                                         run.y[:upto, 0])
 
 
 def run_case(spec: Spec, values: dict, case: objectives.Case) -> tuple[dict, list[dict]]:
@@ -72,7 +67,7 @@ def run_case(spec: Spec, values: dict, case: objectives.Case) -> tuple[dict, lis
     final = dict(run.summary)
     want_lc = objectives.needs_limit_cycle(spec.objective)
     if want_lc:
-        final.update(_limit_cycle(run, len(run.t), spec.seconds))
+        final.update(_limit_cycle(run, len(run.t)))
     period = 1.0 / cfg.loop.rate_hz
     cuts = []
     for k in range(1, CHECKPOINTS):
@@ -83,7 +78,7 @@ def run_case(spec: Spec, values: dict, case: objectives.Case) -> tuple[dict, lis
         s.update(summary.summarize(run.t[:i], run.pose[:i], run.imu[:i, 0], run.y[:i]))
         s["yaw_rate_cmd_dps"] = final["yaw_rate_cmd_dps"]
         if want_lc:
-            s.update(_limit_cycle(run, i, s["sim_seconds"]))
+            s.update(_limit_cycle(run, i))
         cuts.append(s)
     return final, cuts
 
