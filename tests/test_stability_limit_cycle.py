@@ -100,3 +100,19 @@ def test_mismatched_or_unordered_samples_are_refused():
         limit_cycle(t[::-1], pitch, roll, onsets=onsets)
     with pytest.raises(ValueError, match="roll"):
         limit_cycle(t, pitch, np.where(t > 5, np.nan, roll), onsets=onsets)
+
+
+def test_the_run_summary_scores_the_cycles_after_a_third_of_the_run_and_none_under_two():
+    from crawld.telemetry.summary import limit_cycle_variation
+
+    t, pitch, roll, _ = periodic(seconds=30.0, f=1.0)
+    y0 = -np.sin(2 * np.pi * t)  # LArm's y: a swing (y < 0) starts every second
+    got = limit_cycle_variation(t, pitch, roll, y0)
+    assert 0 <= got["pitch_variation"] < 0.01 and 0 <= got["roll_variation"] < 0.01
+    # cycles of opposite sign: a mean cycle near flat, so a large variation, not a small one
+    flip = np.where(np.floor(t) % 2 == 0, 1.0, -1.0) * np.sin(2 * np.pi * t)
+    assert limit_cycle_variation(t, flip, roll, y0)["pitch_variation"] > 10
+    # a run of 4 s skips a third of it and has under two whole cycles left: no limit cycle
+    short = t < 2.5
+    assert limit_cycle_variation(t[short], pitch[short], roll[short], y0[short]) == {
+        "pitch_variation": None, "roll_variation": None}

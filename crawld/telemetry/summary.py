@@ -80,13 +80,15 @@ def summarize(t: np.ndarray, pose: np.ndarray, roll: np.ndarray, y: np.ndarray) 
 def limit_cycle_variation(t: np.ndarray, pitch: np.ndarray, roll: np.ndarray,
                           y0: np.ndarray) -> dict:
     """Pitch and roll limit-cycle variation (crawld.core.stability) cut at LArm's swing onsets
-    after min(10 s, a third of the run); None each under two whole cycles (stalled, fallen)."""
+    after min(10 s, a third of the run); None each under two whole cycles (stalled, fallen) or
+    for a flat mean cycle (no size to compare the spread with: JSON has no infinity)."""
     try:
         lc = stability.limit_cycle(t, pitch, roll, onsets=phase.swing_onsets(t, y0),
                                    skip_s=min(10.0, float(t[-1] - t[0]) / 3))
     except ValueError:
         return {"pitch_variation": None, "roll_variation": None}
-    return {"pitch_variation": lc["pitch_variation"], "roll_variation": lc["roll_variation"]}
+    return {f"{k}_variation": v if math.isfinite(v := lc[f"{k}_variation"]) else None
+            for k in ("pitch", "roll")}
 
 
 def odometry(pose: np.ndarray, odom_xy: np.ndarray) -> dict:
