@@ -26,9 +26,33 @@ def test_the_icub_crawls_forward_in_mujoco_in_the_crawls_phase_pattern():
     assert res["distance_m"] >= 1.0, res  # ~0.17 m/s once crawling (docs/icub.md)
     assert abs(res["heading_change_deg"]) <= 5.0, res
     assert phase.lag_error(res["phase_lags_deg"], expected_lags("crawl")) <= 10.0, res
-    # steered by the stride (defaults.toml turn.method): 0.058 over these 10 cycles; by the hip
-    # rolls, which turn the iCub the wrong way, the loop's effort swung and it was 0.11
-    assert run.limit_cycle()["pitch_variation"] <= 0.09
+    assert run.limit_cycle()["pitch_variation"] <= 0.09  # 0.058 over these 10 cycles
+
+
+@pytest.mark.slow
+def test_the_icub_holds_its_heading_by_the_stride_with_a_calm_steering_effort():
+    # its hip rolls turn it the wrong way (docs/icub.md): steered by them (the NAO's channel) the
+    # loop hunted, effort up to 1.39 and the heading error 1.78° RMS in this run; by the stride
+    # (its defaults.toml) 0.39 and 0.52°
+    import argparse
+    import math
+
+    from crawld.tools.simrun import run_sim
+
+    cfg = config.load(None, ["robot.model=icub"])
+    assert cfg.turn.method == "stride"
+    seen = []
+
+    def effort(d, s, q, stiffness):
+        if s.sim_time > 10.0:
+            seen.append((d.ctl.steering.u, d.ctl.steering.error))
+
+    args = argparse.Namespace(seconds=30.0, seed=1, speed=None, turn=None, gait=None,
+                              rerun="off", engine="mujoco", link="inproc")
+    res = run_sim(args, cfg, on_tick=[effort])
+    assert res["fell"] is False and abs(res["heading_change_deg"]) <= 3.0, res
+    u, e = np.array(seen).T
+    assert np.max(np.abs(u)) < 0.8 and math.sqrt(np.mean(e**2)) < 1.0, (np.abs(u).max(), e.std())
 
 
 @pytest.mark.slow
