@@ -118,9 +118,10 @@ class TurnConfig(_Section):
 
     control: Literal["closed", "open"] = Field(
         "closed", description="closed: yaw-rate loop on the gyro; open: the paper's eq 9 map")
-    # open loop: hiproll (the paper's) turns ±50° in 30 s at speed 1; stride/both spin near in place.
-    # Closed loop: the channel the effort drives (crawld.core.turning.allocate): hiproll then stride
-    # beyond one unit (NAO), stride alone (the iCub: its hip rolls turn it the wrong way), or both
+    # open loop: hiproll (the paper's) turns ±50° in 30 s at speed 1; stride/both spin near in
+    # place. Closed loop: the channel the effort drives (crawld.core.turning.allocate): hiproll
+    # then stride beyond one unit (NAO), stride alone (the iCub: its hip rolls turn it the wrong
+    # way), or both
     method: Literal["hiproll", "stride", "both"] = Field(
         "hiproll", description="what turns: hip-roll amplitudes (eq 9), stride asymmetry, or both")
     diff_max: float = Field(0.1, ge=0.02, le=0.2, description="eq 9: |Al − Ar| at |turn| = 1")
@@ -145,8 +146,9 @@ class TurnConfig(_Section):
     kff: float = Field(0.3, ge=0, le=10, description="effort per °/s of set-point")
     lead_deg: float = Field(10.0, gt=0, le=90, description="the reference leads the heading by "
                             "at most this (no wind-up while saturated), °")
-    # effort |u| ≤ 1 moves Al/Ar (eq 9, up to diff_max); beyond, up to 1 + stride_max/stride_gain,
-    # the inner strokes shorten too (where hip roll alone cannot reach the rate)
+    # hiproll: effort |u| ≤ 1 moves Al/Ar (eq 9, up to diff_max); beyond, up to
+    # 1 + stride_max/stride_gain, the inner strokes shorten too (where hip roll alone cannot reach
+    # the rate); stride: they shorten from the first unit, up to stride_max/stride_gain
     stride_max: float = Field(0.4, ge=0, le=1, description="largest stride shortening the loop "
                               "uses (by hiproll beyond hip roll, 0 = hip roll only)")
     # below this speed stride asymmetry turns the crawl right whatever its side (open-loop
