@@ -37,6 +37,24 @@ def test_evaluate_gives_the_same_summary_as_crawld_sim_for_the_same_seed():
     assert same(first) == same(cut)
 
 
+@pytest.mark.slow
+def test_a_runs_head_is_the_shorter_run_arrays_and_summary():
+    # crawld compare takes its speed-1 side run from the main run's start this way
+    import numpy as np
+
+    long = evaluate.run(config.load(), 6.0, seed=2, checkpoints=3.0)
+    head, short = long.head(3.0), evaluate.run(config.load(), 3.0, seed=2)
+    assert head.t.shape == short.t.shape == (300,)
+    for name in ("t", "pose", "imu", "x", "y", "q", "q_cmd"):
+        assert np.array_equal(getattr(head, name), getattr(short, name)), name
+    keys = ("distance_m", "steady_speed_mps", "heading_change_deg", "phase_lags_deg", "fell",
+            "sim_seconds", "pitch_variation")
+    same = lambda d: json.dumps({k: d[k] for k in keys}, sort_keys=True)  # noqa: E731 (NaN lags)
+    assert same(head.summary) == same(short.summary)
+    with pytest.raises(ValueError, match="no checkpoint at 2 s"):
+        long.head(2)
+
+
 def test_sim_refuses_a_bad_duration_or_checkpoint_naming_the_flag_and_range():
     for args, flag in ((("--seconds", "-1"), "--seconds"), (("--seconds", "nan"), "--seconds"),
                        (("--seconds", "2", "--checkpoints", "3"), "--checkpoints"),

@@ -34,10 +34,9 @@ def test_the_icub_holds_its_heading_by_the_stride_with_a_calm_steering_effort():
     # its hip rolls turn it the wrong way (docs/icub.md): steered by them (the NAO's channel) the
     # loop hunted, effort up to 1.39 and the heading error 1.78° RMS in this run; by the stride
     # (its defaults.toml) 0.39 and 0.52°
-    import argparse
     import math
 
-    from crawld.tools.simrun import run_sim
+    from crawld.tools import evaluate
 
     cfg = config.load(None, ["robot.model=icub"])
     assert cfg.turn.method == "stride"
@@ -47,9 +46,7 @@ def test_the_icub_holds_its_heading_by_the_stride_with_a_calm_steering_effort():
         if s.sim_time > 10.0:
             seen.append((d.ctl.steering.u, d.ctl.steering.error))
 
-    args = argparse.Namespace(seconds=30.0, seed=1, speed=None, turn=None, gait=None,
-                              rerun="off", engine="mujoco", link="inproc")
-    res = run_sim(args, cfg, on_tick=[effort])
+    res = evaluate.run(cfg, 30.0, seed=1, engine="mujoco", on_tick=[effort]).summary
     assert res["fell"] is False and abs(res["heading_change_deg"]) <= 3.0, res
     u, e = np.array(seen).T
     assert np.max(np.abs(u)) < 0.8 and math.sqrt(np.mean(e**2)) < 1.0, (np.abs(u).max(), e.std())

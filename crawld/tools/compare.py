@@ -51,23 +51,32 @@ def model_config(args, model: str) -> tuple[cfgmod.Config, list[str]]:
     return cfgmod.load(args.config, sets), sets
 
 
-def main_run(args, model: str, seconds: float) -> Run:
+def main_run(args, model: str, seconds: float, side_s: float) -> tuple[Run, Run]:
     """`crawld sim --seconds S --seed N --engine E` for one model, recorded per tick (on the
-    in-process link: the same summary as over zenoh)."""
+    in-process link: the same summary as over zenoh), and its first side_s: the side run at
+    speed 1 (the default speed; lockstep runs are deterministic, so that is the same run)."""
     from crawld.tools import evaluate
 
     cfg, _ = model_config(args, model)
-    return evaluate.run(cfg, seconds, args.seed, engine=args.engine)
+    if side_s >= seconds:
+        run = evaluate.run(cfg, seconds, args.seed, engine=args.engine)
+        return run, run
+    run = evaluate.run(cfg, seconds, args.seed, engine=args.engine, checkpoints=side_s)
+    head = run.head(side_s)
+    del run.summary["checkpoints"]  # the summary stays `crawld sim`'s
+    return run, head
 
 
-def side_runs(args, model: str, seconds: float) -> dict:
-    """{"speeds": {speed: Run}, "stop_off": Run}, each an evaluate.run of its own world."""
+def side_runs(args, model: str, seconds: float, at_speed_1: Run) -> dict:
+    """{"speeds": {speed: Run}, "stop_off": Run}: at_speed_1 and an evaluate.run of its own
+    world for each other speed and for the stop transition off."""
     from crawld.tools import evaluate
 
     cfg, sets = model_config(args, model)
     off = cfgmod.load(args.config, [*sets, STOP_OFF])
     seed = cfg.sim.seed if args.seed is None else args.seed
-    speeds = {v: evaluate.run(cfg, seconds, seed, speed=v, engine=args.engine) for v in SPEEDS}
+    speeds = {v: at_speed_1 if v == 1.0 else evaluate.run(cfg, seconds, seed, speed=v,
+                                                          engine=args.engine) for v in SPEEDS}
     return {"speeds": speeds,
             "stop_off": evaluate.run(off, seconds, seed, speed=1.0, engine=args.engine)}
 
@@ -161,10 +170,10 @@ def main(args, cfg) -> int:
     try:
         for m in models:
             print(f"{m}: {seconds:g} s crawl ({args.engine}) ...", flush=True)
-            runs[m] = main_run(args, m, seconds)
+            runs[m], at_speed_1 = main_run(args, m, seconds, side_s)
             print(f"{m}: side runs, speed {'/'.join(f'{v:g}' for v in SPEEDS)} and stop "
                   f"transition off, {side_s:g} s each ...", flush=True)
-            sides[m] = side_runs(args, m, side_s)
+            sides[m] = side_runs(args, m, side_s, at_speed_1)
             gait = model_config(args, m)[0].cpg.gait
             figs[m] = gait_figures(runs[m], m, gait)
             figs[m]["speed_curve"] = {v: r.summary["steady_speed_mps"]

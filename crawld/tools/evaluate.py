@@ -33,6 +33,19 @@ class Run:
     q_cmd: np.ndarray  # (N, 26) commanded joints
     summary: dict
 
+    def head(self, seconds: float) -> Run:
+        """Its first `seconds`, as a run of that length would be: the arrays cut there and the
+        summary of its checkpoint there (made with checkpoints=seconds; lockstep runs are
+        deterministic, so the longer run's start is the shorter run)."""
+        cut = [c for c in self.summary.get("checkpoints", ())
+               if abs(c["sim_seconds"] - seconds) < 1e-6]
+        if not cut:
+            raise ValueError(f"no checkpoint at {seconds} s: run with checkpoints={seconds}")
+        half = (self.t[1] - self.t[0]) / 2  # the tick at `seconds` is the first left out
+        n = int(np.searchsorted(self.t, self.t[0] + seconds - half))
+        return Run(self.t[:n], self.pose[:n], self.imu[:n], self.x[:n], self.y[:n], self.q[:n],
+                   self.q_cmd[:n], cut[0])
+
     def limit_cycle(self, skip_s: float = 10.0) -> dict:
         """Torso pitch/roll limit cycle (crawld.core.stability), cut at LArm's swing onsets."""
         return stability.limit_cycle(self.t, self.imu[:, 1], self.imu[:, 0],
@@ -58,17 +71,19 @@ class _Arrays:
 
 
 def run(cfg: Config, seconds: float, seed: int | None = None, speed: float | None = None,
-        turn: float | None = None, gait: str | None = None, engine: str = "pybullet") -> Run:
+        turn: float | None = None, gait: str | None = None, engine: str = "pybullet",
+        checkpoints: float | None = None, on_tick=()) -> Run:
     """Lockstep run of `seconds` from the first control tick, commands given on that tick as
-    `crawld sim` does (speed, turn, gait, then start), on the in-process link."""
+    `crawld sim` does (speed, turn, gait, then start), on the in-process link. checkpoints and
+    on_tick as `crawld sim --checkpoints S` and run_sim's hooks (daemon, sample, q, stiffness)."""
     from crawld import robots
     from crawld.tools.simrun import run_sim
 
     args = argparse.Namespace(seconds=seconds, seed=seed, speed=speed, turn=turn, gait=gait,
-                              rerun="off", engine=engine, link="inproc")
+                              rerun="off", engine=engine, link="inproc", checkpoints=checkpoints)
     n = int(round(seconds * cfg.loop.rate_hz))
     rec = _Arrays(n, robots.get(cfg.robot.model).n_joints)
-    out = run_sim(args, cfg, on_tick=[rec])
+    out = run_sim(args, cfg, on_tick=[rec, *on_tick])
     k = rec.i
     return Run(rec.t[:k], rec.pose[:k], rec.imu[:k], rec.x[:k], rec.y[:k], rec.q[:k],
                rec.q_cmd[:k], out)
