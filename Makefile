@@ -14,9 +14,7 @@ venv: $(STAMP)
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	# --no-compile: Python writes the bytecode of what it imports when it imports it; compiling
-	# every installed file up front took 18 of the install's 50 s
-	$(BIN)/python -m pip install -q --no-compile -c constraints.txt -e '.[dev]'
+	$(BIN)/python -m pip install -q -c constraints.txt -e '.[dev]'
 	# the kernels compiled ahead of time (crawld.core.aot): a daemon that maps no numba/LLVM
 	$(BIN)/python -m crawld.core.aot
 	touch $(STAMP)
