@@ -14,9 +14,12 @@ venv: $(STAMP)
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -c constraints.txt -e '.[dev]'
-	# the kernels compiled ahead of time (crawld.core.aot): a daemon that maps no numba/LLVM
-	$(BIN)/python -m crawld.core.aot
+	# the kernels compiled ahead of time (crawld.core.aot, from this tree: a daemon that maps no
+	# numba/LLVM) need only these; their 30 s of compiling run beside the rest of the install
+	$(BIN)/python -m pip install -q -c constraints.txt numpy numba pydantic msgpack
+	@$(BIN)/python -m crawld.core.aot & aot=$$!; \
+	$(BIN)/python -m pip install -q -c constraints.txt -e '.[dev]'; rc=$$?; \
+	wait $$aot && test $$rc -eq 0
 	touch $(STAMP)
 
 # The PyBullet NAO crawling under the daemon, headless; summary printed, recording written.
