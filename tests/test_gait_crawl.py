@@ -42,27 +42,7 @@ def sims(runs: dict, jobs: int = 2) -> dict:
 def crawled(recorded):
     """The first 60 s of the 120 s runs: a checkpoint says what a 60 s run would
     (tests/test_gait_tools.py), and the lockstep runs are deterministic."""
-    return {s: recorded[s][0]["checkpoints"][1] for s in SEEDS}
-
-
-SPEEDS = (0.5, 1.0, 1.5)
-
-
-@pytest.fixture(scope="module")
-def sped(recorded):
-    """Steady speed after 30 s per (seed, speed command); speed 1 is the default, so its run is
-    the first 30 s of the 120 s one (the checkpoint), not a run of its own."""
-    res = sims({(seed, v): ("--seconds", "30", "--seed", str(seed), "--speed", str(v))
-                for seed in SEEDS for v in SPEEDS if v != 1.0})
-    res.update({(seed, 1.0): recorded[seed][0]["checkpoints"][0] for seed in SEEDS})
-    return res
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("seed", SEEDS)
-def test_a_higher_speed_command_crawls_faster_and_every_speed_forward(seed, sped):
-    v = [sped[seed, s]["steady_speed_mps"] for s in SPEEDS]
-    assert 0.0 < v[0] < v[1] < v[2], v
+    return {s: recorded[s][0]["checkpoints"][0] for s in SEEDS}
 
 
 @pytest.mark.slow
@@ -79,9 +59,9 @@ def test_crawls_at_least_3_m_forward_and_straight_in_60_s(seed, crawled):
 
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
-    """120 s per seed, recorded: {seed: (summary with checkpoints at 30, 60, 90 s, .rrd path)}."""
+    """120 s per seed, recorded: {seed: (summary, .rrd path)}."""
     d = tmp_path_factory.mktemp("lc")
-    res = sims({s: ("--seconds", "120", "--seed", str(s), "--checkpoints", "30",
+    res = sims({s: ("--seconds", "120", "--seed", str(s), "--checkpoints", "60",
                     "--rerun", f"save={d / f'{s}.rrd'}") for s in SEEDS})
     return {s: (res[s], d / f"{s}.rrd") for s in SEEDS}
 

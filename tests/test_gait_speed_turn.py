@@ -1,6 +1,5 @@
-"""Turning (§III-C2) through the real `crawld sim` process, 30 s each: the turn command turns
-the NAO left or right (the speed command's test is in test_gait_crawl.py, beside the default
-runs whose first 30 s are its speed 1)."""
+"""Speed (§III-C1) and turning (§III-C2) through the real `crawld sim` process, 30 s each:
+the speed command makes the NAO crawl faster, the turn command turns it left or right."""
 
 from __future__ import annotations
 
@@ -9,13 +8,29 @@ import pytest
 from tests.test_gait_crawl import SEEDS, sims
 
 
-TURNS = (1.0, 0.5, -1.0)
+SPEEDS, TURNS = (0.5, 1.0, 1.5), (1.0, 0.5, -1.0)
+
+
+def _runs(option: str, values) -> dict:
+    return {(seed, v): ("--seconds", "30", "--seed", str(seed), option, str(v))
+            for seed in SEEDS for v in values}
+
+
+@pytest.fixture(scope="module")
+def sped():
+    return sims(_runs("--speed", SPEEDS))
 
 
 @pytest.fixture(scope="module")
 def all_turns():
-    return sims({(seed, t): ("--seconds", "30", "--seed", str(seed), "--turn", str(t))
-                 for seed in SEEDS for t in TURNS})
+    return sims(_runs("--turn", TURNS))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", SEEDS)
+def test_a_higher_speed_command_crawls_faster_and_every_speed_forward(seed, sped):
+    v = [sped[seed, s]["steady_speed_mps"] for s in SPEEDS]
+    assert 0.0 < v[0] < v[1] < v[2], v
 
 
 @pytest.fixture(params=SEEDS, ids=lambda s: f"seed{s}")
